@@ -1,0 +1,177 @@
+"""Typed configuration: YAML files validated into pydantic models.
+
+One `Config` describes an experiment end to end; each stage reads its own group
+(`families`, `grasps`, `label`, `features`, ...). `Config.hash()` is the cache key of what a
+stage produces, so a change to any field that matters gives a new dataset or model.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+Range = tuple[float, float]
+
+
+class ConfigError(ValueError):
+    """A config file that cannot be used; the message names the file and the field."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+def _check_range(name: str, r: Range, low: float | None = None, high: float | None = None) -> None:
+    if not r[0] <= r[1]:
+        raise ValueError(f"{name}: lower bound {r[0]} is above upper bound {r[1]}")
+    if low is not None and r[0] < low:
+        raise ValueError(f"{name}: lower bound {r[0]} is below {low}")
+    if high is not None and r[1] > high:
+        raise ValueError(f"{name}: upper bound {r[1]} is above {high}")
+
+
+class DynamicsConfig(_Strict):
+    """Ranges of the unobserved properties (SPEC §1); CoM is uniform inside the convex hull."""
+
+    mass: Range = (0.1, 0.3)
+    friction: Range = (0.1, 0.3)
+
+    @model_validator(mode="after")
+    def _ranges(self) -> DynamicsConfig:
+        _check_range("mass", self.mass, low=1e-3)
+        _check_range("friction", self.friction, low=0.0, high=2.0)
+        return self
+
+
+ShapeKind = Literal[
+    "cylinder", "cone", "hourglass", "bottle", "bowl", "capsule", "ellipsoid", "torus",
+    "box_union", "extrusion", "convex_hull", "mug",
+]
+ALL_SHAPES: tuple[str, ...] = ShapeKind.__args__  # type: ignore[attr-defined]
+
+
+class FamilyConfig(_Strict):
+    """One object family and how many geometries of it go to each split."""
+
+    name: Literal["boxes", "shapenet_style", "meshes"]
+    train_geometries: int = Field(ge=0)
+    test_geometries: int = Field(ge=0)
+    dynamics_per_geometry: int = Field(default=5, ge=1)
+    box_side: Range = (0.01, 0.07)
+    shapes: tuple[ShapeKind, ...] = ALL_SHAPES
+    mesh_dir: Path | None = None
+
+    @model_validator(mode="after")
+    def _family(self) -> FamilyConfig:
+        _check_range("box_side", self.box_side, low=0.002, high=0.3)
+        if self.name == "meshes" and self.mesh_dir is None:
+            raise ValueError("mesh_dir is required for the 'meshes' family")
+        if not self.shapes:
+            raise ValueError("shapes: at least one shape kind is needed")
+        return self
+
+
+class GraspConfig(_Strict):
+    """Antipodal sampling (SPEC §2) and how many grasps each object role gets."""
+
+    antipodal_deg: float = Field(default=30.0, gt=0, le=90)
+    min_width: float = Field(default=0.001, ge=0)
+    max_width: float = Field(default=0.08, gt=0, le=0.08)
+    force: Range = (5.0, 20.0)
+    train_per_object: int = Field(default=50, ge=0)
+    val_per_object: int = Field(default=10, ge=0)
+    eval_per_object: int = Field(default=200, ge=0)
+    pool_per_object: int = Field(default=500, ge=0)
+
+    @model_validator(mode="after")
+    def _grasps(self) -> GraspConfig:
+        _check_range("force", self.force, low=0.1, high=100.0)
+        if self.min_width >= self.max_width:
+            raise ValueError("min_width must be below max_width")
+        return self
+
+
+class LabelConfig(_Strict):
+    """The PyBullet stability test (SPEC §2)."""
+
+    mode: Literal["fast", "reference"] = "fast"
+    n_directions: int = Field(default=20, ge=1)
+    acceleration: float = Field(default=10.0, gt=0)
+    hold_s: float = Field(default=0.5, gt=0)
+    close_s: float = Field(default=0.5, gt=0)
+    max_translation: float = Field(default=0.02, gt=0)
+    max_rotation_deg: float = Field(default=10.0, gt=0)
+    solver_iterations: int = Field(default=50, ge=1)
+    reference_solver_iterations: int = Field(default=150, ge=1)
+
+
+class FeatureConfig(_Strict):
+    """Point-cloud features (SPEC §3)."""
+
+    global_points: int = Field(default=256, ge=8)
+    local_points: int = Field(default=64, ge=4)
+    local_radius: float = Field(default=0.03, gt=0)
+    scale: float = Field(default=0.15, gt=0)
+
+
+class Config(_Strict):
+    """An experiment: which objects, which grasps, how they are labelled and featurised."""
+
+    name: str = Field(min_length=1)
+    seed: int = 0
+    families: tuple[FamilyConfig, ...] = Field(min_length=1)
+    dynamics: DynamicsConfig = DynamicsConfig()
+    grasps: GraspConfig = GraspConfig()
+    label: LabelConfig = LabelConfig()
+    features: FeatureConfig = FeatureConfig()
+    workers: int = Field(default=1, ge=1)
+
+    @model_validator(mode="after")
+    def _families(self) -> Config:
+        names = [f.name for f in self.families]
+        if len(set(names)) != len(names):
+            raise ValueError(f"families: each family may appear once, got {names}")
+        return self
+
+    def hash(self, *, exclude: set[str] | None = None) -> str:
+        """Stable content hash of the config (fields in `exclude` left out)."""
+        data = self.model_dump(mode="json", exclude=exclude or {"workers"})
+        blob = json.dumps(data, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+    def family(self, name: str) -> FamilyConfig:
+        for f in self.families:
+            if f.name == name:
+                return f
+        raise KeyError(f"config {self.name!r} has no family {name!r}")
+
+
+def _format_errors(path: Path, err: ValidationError) -> str:
+    lines = [f"{path}: invalid config"]
+    for e in err.errors():
+        where = ".".join(str(p) for p in e["loc"]) or "(top level)"
+        lines.append(f"  {where}: {e['msg']}")
+    return "\n".join(lines)
+
+
+def load_config(path: str | Path, **overrides: object) -> Config:
+    """Read and validate a YAML config; errors name the file and each bad field."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: config file not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{path}: not valid YAML: {e}") from e
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
+    data.update({k: v for k, v in overrides.items() if v is not None})
+    try:
+        return Config.model_validate(data)
+    except ValidationError as e:
+        raise ConfigError(_format_errors(path, e)) from None

@@ -1,0 +1,62 @@
+"""Object geometry: a watertight surface mesh plus the convex parts used for collision.
+
+Every family (boxes, procedural ShapeNet-style shapes, external meshes) produces `Geometry`
+values, so the simulator and the feature extractor never care where a shape came from.
+The object frame is the mesh frame; lengths are metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import trimesh
+
+MAX_DIMENSION = 0.30
+"""Largest allowed extent of an object (m), SPEC §1."""
+
+
+class GeometryError(ValueError):
+    """A mesh that cannot be used as an object; the message says why."""
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """One object shape.
+
+    `mesh` is the watertight surface (features, grasp sampling, inertia); `parts` are convex
+    pieces whose union approximates it (PyBullet collision: one convex hull each).
+    """
+
+    geometry_id: str
+    family: str
+    mesh: trimesh.Trimesh
+    parts: tuple[trimesh.Trimesh, ...]
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def extents(self) -> np.ndarray:
+        return np.asarray(self.mesh.extents, dtype=float)
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """Which points lie inside the convex hull of the mesh (CoM sampling, SPEC §1)."""
+        hull = self.mesh.convex_hull
+        normals = hull.face_normals
+        offsets = np.einsum("ij,ij->i", normals, hull.triangles[:, 0])
+        return np.all(points @ normals.T <= offsets[None, :] + 1e-9, axis=1)
+
+
+def check_geometry(mesh: trimesh.Trimesh, name: str) -> None:
+    """Raise `GeometryError` naming `name` unless the mesh is usable as an object."""
+    if len(mesh.faces) == 0 or len(mesh.vertices) < 4:
+        raise GeometryError(f"{name}: empty mesh")
+    if not np.all(np.isfinite(mesh.vertices)):
+        raise GeometryError(f"{name}: non-finite vertex coordinates")
+    if not mesh.is_watertight:
+        raise GeometryError(f"{name}: not watertight")
+    if mesh.volume <= 1e-9:
+        raise GeometryError(f"{name}: degenerate (volume {mesh.volume:.3g} m^3)")
+    if float(np.max(mesh.extents)) > MAX_DIMENSION + 1e-9:
+        raise GeometryError(
+            f"{name}: too large (largest dimension {np.max(mesh.extents):.3f} m > {MAX_DIMENSION} m)"
+        )
