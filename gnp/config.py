@@ -97,7 +97,7 @@ class GraspConfig(_Strict):
 
 
 class LabelConfig(_Strict):
-    """The PyBullet stability test (SPEC §2)."""
+    """The PyBullet stability test (SPEC §2); `gnp.sim.labeller` documents the protocol."""
 
     mode: Literal["fast", "reference"] = "fast"
     n_directions: int = Field(default=20, ge=1)

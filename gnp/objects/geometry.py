@@ -46,6 +46,18 @@ class Geometry:
         return np.all(points @ normals.T <= offsets[None, :] + 1e-9, axis=1)
 
 
+def sample_surface(mesh: trimesh.Trimesh, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """n area-weighted uniform surface points [n, 3] and their face normals [n, 3]."""
+    area = mesh.area_faces
+    faces = rng.choice(len(area), size=n, p=area / area.sum())
+    u, v = rng.random((2, n))
+    flip = u + v > 1
+    u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
+    tri = mesh.triangles[faces]
+    points = tri[:, 0] + u[:, None] * (tri[:, 1] - tri[:, 0]) + v[:, None] * (tri[:, 2] - tri[:, 0])
+    return points, mesh.face_normals[faces]
+
+
 def check_geometry(mesh: trimesh.Trimesh, name: str) -> None:
     """Raise `GeometryError` naming `name` unless the mesh is usable as an object."""
     if len(mesh.faces) == 0 or len(mesh.vertices) < 4:

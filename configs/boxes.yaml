@@ -1,0 +1,20 @@
+# Boxes at the paper's scale (§IV-A): 1000 training geometries x 5 dynamics samples, 50 labelled
+# grasps each; 100 held-out geometries x 5 for testing, each with 200 evaluation grasps and a
+# pool of 500 candidates for adaptation.
+name: boxes
+seed: 0
+families:
+  - name: boxes
+    train_geometries: 1000
+    test_geometries: 100
+    dynamics_per_geometry: 5
+    box_side: [0.01, 0.07]
+grasps:
+  train_per_object: 50
+  val_per_object: 10
+  eval_per_object: 200
+  pool_per_object: 500
+features:
+  global_points: 256
+  local_points: 256
+workers: 2

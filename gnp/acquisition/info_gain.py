@@ -1,0 +1,44 @@
+"""Information gain of a candidate grasp for the amortized belief (paper Eq. 2).
+
+IG(a) = H[q(z | D)] − Σ_y p(y | a, D) H[q(z | D ∪ (a, y))]. The 2M posteriors for a pool of M
+candidates and y ∈ {0, 1} come from one batched encoder pass: each candidate's features with
+either label are max-pooled into the history's pooled features (`extend`) and sent through the
+head together. Entropies are closed-form Gaussian; p(y | a, D) is the belief's predictive (K = 32
+samples of z, or the posterior mean). IG is not clamped: an encoder whose posterior can widen
+with more data can give negative values, and they are reported as they are.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from gnp.inference.amortized import AmortizedBelief, gaussian_entropy
+
+
+@torch.no_grad()
+def posterior_entropies(belief: AmortizedBelief, candidates: Tensor) -> Tensor:
+    """H[q(z | D ∪ (a, y))] `[2, M]` (float64) for y = 0, 1 and every candidate a `[M, Dx]`."""
+    model = belief.model
+    m = candidates.shape[0]
+    labels = torch.stack([torch.zeros(m), torch.ones(m)]).to(candidates.dtype)
+    features = model.point_features(candidates.expand(2, *candidates.shape), labels)
+    if belief.pooled is None:
+        pooled = model.pool(features.unsqueeze(-2))
+    else:
+        pooled = model.extend(belief.pooled.expand(2, -1), features)
+    return gaussian_entropy(model.head(pooled)[1])
+
+
+@torch.no_grad()
+def score(
+    belief: AmortizedBelief, candidates: Tensor, n_samples: int = 32, method: str | None = None
+) -> Tensor:
+    """Information gain `[M]` (float64, nats) of each candidate `[M, Dx]`; p(y | a, D) by the
+    belief's `method` unless given ("mc" with `n_samples` draws of z, or "mean")."""
+    if not isinstance(belief, AmortizedBelief):
+        raise TypeError(f"info_gain needs an AmortizedBelief, got {type(belief).__name__}")
+    belief.validate(candidates, "candidate pool")
+    h = posterior_entropies(belief, candidates)
+    p = belief.predict(candidates, method=method, n_samples=n_samples).to(torch.float64)
+    return belief.entropy() - ((1 - p) * h[0] + p * h[1])

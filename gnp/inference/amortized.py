@@ -1,0 +1,103 @@
+"""The GNP belief: the posterior after t grasps is one encoder pass, q(z | D_t) (paper §III-A).
+
+The encoder pools per-grasp features with a max, which is associative, so the belief keeps the
+pooled features of its history: an update encodes only the new grasps, and the posterior is still
+exactly head(pool(all grasps)).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import Tensor
+
+from gnp.inference.belief import AmortizedModel, Belief, check_grasps, check_labels
+
+PREDICT_METHODS = ("mc", "mean")
+
+
+def gaussian_entropy(sigma: Tensor) -> Tensor:
+    """Entropy (nats, float64) of diagonal Gaussians with standard deviations `sigma [..., d]`."""
+    sigma = sigma.to(torch.float64)
+    return 0.5 * sigma.shape[-1] * math.log(2 * math.pi * math.e) + sigma.log().sum(-1)
+
+
+class AmortizedBelief(Belief):
+    """q(z | D) from an amortized model; predictions integrate the decoder over z.
+
+    `predict` averages p over `n_samples` draws of z ("mc"), or takes p at the posterior mean
+    ("mean", deterministic).
+    """
+
+    def __init__(
+        self, model: AmortizedModel, n_samples: int = 32, method: str = "mc", seed: int = 0
+    ):
+        if method not in PREDICT_METHODS:
+            raise ValueError(f"method must be one of {PREDICT_METHODS}, got {method!r}")
+        if n_samples < 1:
+            raise ValueError(f"n_samples must be at least 1, got {n_samples}")
+        self.model = model
+        self.n_samples = n_samples
+        self.method = method
+        self.seed = seed
+        self.generator = torch.Generator()
+        self.reset()
+
+    def reset(self) -> None:
+        self.generator.manual_seed(self.seed)
+        self.pooled: Tensor | None = None
+        self.n_observed = 0
+        self._dx: int | None = None
+        self._mu, self._sigma = self.model.prior(())
+
+    @torch.no_grad()
+    def update(self, grasps: Tensor, labels: Tensor) -> None:
+        n = self.validate(grasps)
+        labels = check_labels(labels, n).to(grasps.dtype)
+        new = self.model.pool(self.model.point_features(grasps, labels))
+        if self.pooled is not None:
+            new = self.model.extend(self.pooled, new.unsqueeze(-2)).squeeze(-2)
+        self.pooled = new
+        self.n_observed += n
+        self._dx = grasps.shape[1]
+        self._mu, self._sigma = self.model.head(new)
+
+    def posterior(self) -> tuple[Tensor, Tensor]:
+        """`(mu, sigma)` `[d]` of q(z | D) for the whole history (the prior when it is empty)."""
+        return self._mu, self._sigma
+
+    def mean(self) -> Tensor:
+        return self._mu
+
+    def sample(self, n: int) -> Tensor:
+        eps = torch.randn(n, self._mu.shape[-1], generator=self.generator, dtype=self._mu.dtype)
+        return self._mu + self._sigma * eps
+
+    def entropy(self) -> float:
+        return float(gaussian_entropy(self._sigma))
+
+    @torch.no_grad()
+    def probabilities(self, params: Tensor, grasps: Tensor) -> Tensor:
+        self.validate(grasps)
+        return self.model.logits(self.model.grasp_features(grasps), params).sigmoid()
+
+    def predict(
+        self, grasps: Tensor, method: str | None = None, n_samples: int | None = None
+    ) -> Tensor:
+        """p(stable | grasp, D) `[n]`; `method`/`n_samples` override the belief's defaults."""
+        method = method or self.method
+        if method not in PREDICT_METHODS:
+            raise ValueError(f"method must be one of {PREDICT_METHODS}, got {method!r}")
+        if method == "mean":
+            return self.probabilities(self._mu.unsqueeze(0), grasps)[0]
+        return self.probabilities(self.sample(n_samples or self.n_samples), grasps).mean(0)
+
+    def validate(self, grasps: Tensor, what: str = "grasps") -> int:
+        """Number of grasps in `[n, Dx]` embeddings; ValueError on an empty or misshapen tensor."""
+        n = check_grasps(grasps, what)
+        if grasps.dim() != 2:
+            raise ValueError(f"{what} must be embeddings [n, Dx], got shape {list(grasps.shape)}")
+        if self._dx is not None and grasps.shape[1] != self._dx:
+            raise ValueError(f"{what} have {grasps.shape[1]} features, the history {self._dx}")
+        return n

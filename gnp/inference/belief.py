@@ -1,0 +1,105 @@
+"""What every belief over an object's unseen dynamics offers, and the models beliefs are built on.
+
+A belief is updated with labelled grasps and answers p(stable) for new ones. Grasps are tensors
+whose first dimension indexes grasps; what a grasp row holds is up to the model (decoder-ready
+embeddings for the GNP, precomputed decoder features for the particle filter's observation model).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Protocol
+
+import torch
+from torch import Tensor
+
+
+class AmortizedModel(Protocol):
+    """An amortized posterior q(z | D) (a set encoder) with its decoder p(y | grasp, z).
+
+    `x [..., n, Dx]` are per-grasp embeddings, computed once per grasp and independent of z.
+    """
+
+    def point_features(self, x: Tensor, labels: Tensor) -> Tensor:
+        """`x [..., n, Dx]`, `labels [..., n]` -> per-grasp encoder features `[..., n, F]`."""
+
+    def pool(self, features: Tensor) -> Tensor:
+        """`[..., n, F]` -> `[..., F]`: max over the set."""
+
+    def extend(self, pooled: Tensor, new_features: Tensor) -> Tensor:
+        """`pooled [..., F]`, `new_features [..., M, F]` -> `[..., M, F]`: pool(D ∪ {a}) per a."""
+
+    def head(self, pooled: Tensor) -> tuple[Tensor, Tensor]:
+        """`[..., F]` -> `(mu, sigma)` `[..., d]` of the diagonal Gaussian q(z | D)."""
+
+    def prior(self, batch_shape: tuple[int, ...]) -> tuple[Tensor, Tensor]:
+        """`(mu, sigma)` `[*batch_shape, d]` of q(z | ∅) = N(0, I)."""
+
+    def grasp_features(self, x: Tensor) -> Tensor:
+        """`[..., n, Dx]` -> the decoder first layer's grasp part `[..., n, H]`."""
+
+    def logits(self, h: Tensor, z: Tensor) -> Tensor:
+        """`h [..., n, H]`, `z [..., S, d]` -> logit of p(stable) `[..., S, n]`."""
+
+
+class Likelihood(Protocol):
+    """PF observation model: `(params [N, d], grasps [n, ...]) -> p(stable) [N, n]`."""
+
+    def __call__(self, params: Tensor, grasps: Tensor) -> Tensor: ...
+
+
+class Belief(ABC):
+    """A posterior over an object's unseen dynamics, updated with batches of labelled grasps."""
+
+    @abstractmethod
+    def update(self, grasps: Tensor, labels: Tensor) -> None:
+        """Condition on `grasps [n, ...]` with outcomes `labels [n]` in {0, 1}."""
+
+    @abstractmethod
+    def predict(self, grasps: Tensor) -> Tensor:
+        """Posterior predictive p(stable | grasp, D) `[n]`."""
+
+    @abstractmethod
+    def probabilities(self, params: Tensor, grasps: Tensor) -> Tensor:
+        """p(stable | grasp, params) for given latents or dynamics: `params [S, d]` -> `[S, n]`."""
+
+    @abstractmethod
+    def sample(self, n: int) -> Tensor:
+        """`n` draws from the posterior, `[n, d]`."""
+
+    @abstractmethod
+    def mean(self) -> Tensor:
+        """Posterior mean `[d]`."""
+
+    @abstractmethod
+    def entropy(self) -> float:
+        """Differential entropy of the posterior (nats)."""
+
+    @abstractmethod
+    def reset(self) -> None:
+        """Forget every observation and return to the initial (prior) belief."""
+
+
+def check_labels(labels: Tensor, n: int) -> Tensor:
+    """`labels` as a float64 tensor `[n]`; ValueError naming values outside {0, 1}, or bad shape."""
+    try:
+        labels = torch.as_tensor(labels)
+    except (TypeError, ValueError, RuntimeError) as err:
+        raise ValueError(f"labels must be a tensor of 0/1, got {type(labels).__name__}") from err
+    if labels.dim() != 1 or labels.shape[0] != n:
+        raise ValueError(f"labels must have shape [{n}] (one per grasp), got {list(labels.shape)}")
+    labels = labels.to(torch.float64)
+    bad = labels[(labels != 0) & (labels != 1)]
+    if bad.numel():
+        values = sorted({float(v) for v in bad.tolist()}, key=str)
+        raise ValueError(f"labels must be 0 or 1; got {values}")
+    return labels
+
+
+def check_grasps(grasps: Tensor, what: str = "grasps") -> int:
+    """Number of grasps in a `[n, ...]` tensor; ValueError if it is not a tensor with n ≥ 1."""
+    if not isinstance(grasps, Tensor) or grasps.dim() == 0:
+        raise ValueError(f"{what} must be a tensor [n, ...], got {type(grasps).__name__}")
+    if grasps.shape[0] == 0:
+        raise ValueError(f"{what} is empty: need at least one grasp")
+    return grasps.shape[0]

@@ -1,0 +1,54 @@
+"""GNP decoder p(stable | grasp, z): an MLP whose first layer is split into grasp and latent parts.
+
+W·[e; z] + b = (W_g·e + b) + W_z·z, so the grasp part `h` is computed once per grasp and the
+latent part once per z; scoring S latents × n grasps then costs one broadcast add plus the rest of
+the MLP, chunked over S to bound memory.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import Tensor, nn
+
+from gnp.models.components.pointnet import mlp
+
+MAX_ELEMENTS = 1 << 20
+"""Largest hidden activation (leading × S-chunk × n × width) `logits` builds at once: 4 MiB fp32
+keeps each chunk cache-sized, which is several times faster than one big chunk on a CPU."""
+
+
+class Decoder(nn.Module):
+    """MLP on concat(grasp embedding, z) -> stability logit, first layer split."""
+
+    def __init__(self, in_dim: int, latent_dim: int, widths: Sequence[int] = (128, 128)):
+        super().__init__()
+        if not widths:
+            raise ValueError("Decoder needs at least one hidden width")
+        self.grasp_layer = nn.Linear(in_dim, widths[0])
+        self.latent_layer = nn.Linear(latent_dim, widths[0], bias=False)
+        self.rest = mlp(widths[0], widths[1:], 1)
+        self.hidden_dim = widths[0]
+        self.latent_dim = latent_dim
+        self._max_width = max(widths)
+
+    def grasp_features(self, grasp_emb: Tensor) -> Tensor:
+        """`[..., n, Eg] -> [..., n, H]` (= W_g·e + b), independent of z."""
+        return self.grasp_layer(grasp_emb)
+
+    def logits(self, h: Tensor, z: Tensor, max_elements: int = MAX_ELEMENTS) -> Tensor:
+        """Logits of every (z, grasp) pair: `h [..., n, H]`, `z [..., S, d] -> [..., S, n]`.
+
+        Leading dims broadcast. The S axis is processed in chunks so that no hidden activation
+        exceeds about `max_elements` elements.
+        """
+        hz = self.latent_layer(z)
+        lead = torch.broadcast_shapes(h.shape[:-2], z.shape[:-2]).numel()
+        chunk = max(1, max_elements // max(1, lead * h.shape[-2] * self._max_width))
+        hg = h.unsqueeze(-3)
+        outs = [
+            self.rest(torch.relu_(hg + part.unsqueeze(-2))).squeeze(-1)
+            for part in hz.split(chunk, dim=-2)
+        ]
+        return outs[0] if len(outs) == 1 else torch.cat(outs, dim=-2)

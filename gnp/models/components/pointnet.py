@@ -1,0 +1,37 @@
+"""PointNet (Qi et al. 2017): a per-point MLP shared across points, then a max-pool.
+
+The max makes the embedding invariant to point order and count; `mlp` is the plain MLP used by
+every component.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from torch import Tensor, nn
+
+
+def mlp(in_dim: int, hidden: Sequence[int], out_dim: int) -> nn.Sequential:
+    """Linear layers with ReLU between them; the output layer is linear."""
+    layers: list[nn.Module] = []
+    d = in_dim
+    for w in hidden:
+        layers += [nn.Linear(d, w), nn.ReLU()]
+        d = w
+    layers.append(nn.Linear(d, out_dim))
+    return nn.Sequential(*layers)
+
+
+class PointNet(nn.Module):
+    """`[..., N, in_dim] -> [..., out_dim]`: shared per-point MLP (ReLU), max over N, linear."""
+
+    def __init__(self, in_dim: int, widths: Sequence[int] = (64, 128, 256), out_dim: int = 16):
+        super().__init__()
+        if not widths:
+            raise ValueError("PointNet needs at least one per-point width")
+        self.point_mlp = nn.Sequential(mlp(in_dim, widths[:-1], widths[-1]), nn.ReLU())
+        self.out = nn.Linear(widths[-1], out_dim)
+        self.out_dim = out_dim
+
+    def forward(self, points: Tensor) -> Tensor:
+        return self.out(self.point_mlp(points).amax(dim=-2))

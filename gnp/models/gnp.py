@@ -1,0 +1,81 @@
+"""The Grasp Neural Process and the particle-filter observation model (SPEC §4).
+
+Both are a `GraspEmbedder` plus a split-first-layer `Decoder`; the GNP conditions the decoder on a
+learned latent z ~ q(z | D) from its `Encoder`, the observation model on the normalised true
+dynamics. Methods are explicit (no `forward`) so that callers reuse each stage: embed a grasp
+once, compute its decoder features once, then score any number of latents or particles.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from torch import Tensor, nn
+
+from gnp.models.components.decoder import Decoder
+from gnp.models.components.encoder import Encoder
+from gnp.models.components.grasp_embedding import GraspEmbedder
+from gnp.models.config import ModelConfig
+
+Batch = Mapping[str, Tensor]
+
+
+class _GraspClassifier(nn.Module):
+    """Embedder + decoder conditioned on a `latent_dim`-vector."""
+
+    def __init__(self, config: ModelConfig, latent_dim: int):
+        super().__init__()
+        self.config = config
+        self.embedder = GraspEmbedder(
+            config.grasp_dim, config.global_widths, config.global_dim,
+            config.local_widths, config.local_dim,
+        )
+        self.decoder = Decoder(self.embedder.embedding_dim, latent_dim, config.decoder_widths)
+
+    def embed(self, object_cloud: Tensor, grasps: Tensor, local: Tensor) -> Tensor:
+        """`object_cloud [B, P, 3]`, `grasps [B, n, 13]`, `local [B, n, L, 3]` -> `[B, n, Eg]`."""
+        return self.embedder.embed_grasps(self.embedder.embed_object(object_cloud), grasps, local)
+
+    def logits(self, grasp_emb: Tensor, z: Tensor) -> Tensor:
+        """`grasp_emb [..., n, Eg]`, `z [..., S, d]` -> logits `[..., S, n]`."""
+        return self.decoder.logits(self.decoder.grasp_features(grasp_emb), z)
+
+    def _predict(self, batch: Batch, z: Tensor) -> Tensor:
+        emb = self.embed(batch["object_cloud"], batch["target_grasps"], batch["target_local"])
+        if z.dim() == 2:
+            return self.logits(emb, z.unsqueeze(-2)).squeeze(-2).sigmoid()
+        return self.logits(emb, z).sigmoid()
+
+
+class GNP(_GraspClassifier):
+    """Grasp Neural Process: embedder, set encoder q(z | D) and decoder p(y | grasp, z)."""
+
+    def __init__(self, config: ModelConfig | None = None):
+        config = config or ModelConfig()
+        super().__init__(config, config.latent_dim)
+        self.encoder = Encoder(
+            self.embedder.embedding_dim, config.encoder_widths,
+            config.encoder_head_widths, config.latent_dim,
+        )
+
+    def posterior(
+        self, grasp_emb: Tensor, labels: Tensor, mask: Tensor | None = None
+    ) -> tuple[Tensor, Tensor]:
+        """q(z | D): `grasp_emb [..., n, Eg]`, `labels [..., n]` -> `(mu, sigma)` `[..., d]`."""
+        return self.encoder.posterior(grasp_emb, labels, mask)
+
+    def predict(self, batch: Batch, z: Tensor) -> Tensor:
+        """p(stable) of the batch's targets: `z [B, d] -> [B, M]`, `[B, S, d] -> [B, S, M]`."""
+        return self._predict(batch, z)
+
+
+class ObservationModel(_GraspClassifier):
+    """p(y | grasp, dynamics) for the particle filter: the GNP decoder with z = true dynamics."""
+
+    def __init__(self, config: ModelConfig | None = None):
+        config = config or ModelConfig()
+        super().__init__(config, config.dynamics_dim)
+
+    def predict(self, batch: Batch, dynamics: Tensor | None = None) -> Tensor:
+        """p(stable) of the targets under `dynamics` `[B, 5]` or `[B, S, 5]` (default: batch's)."""
+        return self._predict(batch, batch["dynamics"] if dynamics is None else dynamics)

@@ -1,0 +1,151 @@
+"""Lightning modules training the GNP (Eq. 1) and the particle-filter observation model (BCE).
+
+Batches are dicts of tensors with a fixed context size per batch (no masks): `object_cloud`,
+`context_grasps/_local/_labels`, `target_grasps/_local/_labels`, `dynamics`. Metrics are logged per
+epoch: `train/loss`, `train/bce`, `train/kl`, `train/kl_weight`, `val/bce`, `val/accuracy`,
+`val/ap` and, for the GNP, `val/ap_prior` (z = 0, a latent-free reference).
+"""
+
+from __future__ import annotations
+
+from typing import Any, TypeVar
+
+import lightning as L
+import torch
+import torch.nn.functional as F
+from pydantic import BaseModel
+from torch import Tensor
+from torchmetrics.classification import BinaryAccuracy, BinaryAveragePrecision
+
+from gnp.models.config import ModelConfig, TrainConfig
+from gnp.models.gnp import GNP, Batch, ObservationModel
+from gnp.models.loss import gnp_loss, observation_loss
+
+_C = TypeVar("_C", bound=BaseModel)
+_CONTEXT_KEYS = ("context_grasps", "context_local", "context_labels")
+
+
+def _validated(cls: type[_C], value: _C | dict[str, Any] | None) -> _C:
+    if isinstance(value, cls):
+        return value
+    return cls.model_validate(value or {})
+
+
+def _randint(low: int, high: int) -> int:
+    """Uniform integer in [low, high] from torch's RNG (seeded by `lightning.seed_everything`)."""
+    return int(torch.randint(low, high + 1, ()).item())
+
+
+class _Module(L.LightningModule):
+    """Shared config handling, optimiser and validation metrics."""
+
+    def __init__(
+        self, model_config: ModelConfig | dict | None, train_config: TrainConfig | dict | None
+    ):
+        super().__init__()
+        self.model_config = _validated(ModelConfig, model_config)
+        self.train_config = _validated(TrainConfig, train_config)
+        self.save_hyperparameters({
+            "model_config": self.model_config.model_dump(mode="json"),
+            "train_config": self.train_config.model_dump(mode="json"),
+        })
+        self.val_accuracy = BinaryAccuracy()
+        self.val_ap = BinaryAveragePrecision()
+
+    def configure_optimizers(self) -> torch.optim.Optimizer:
+        return torch.optim.Adam(self.parameters(), lr=self.train_config.lr)
+
+    def _log_validation(self, logits: Tensor, labels: Tensor) -> None:
+        probs, target = logits.sigmoid().flatten(), labels.flatten().long()
+        bce = F.binary_cross_entropy_with_logits(logits, labels.to(logits.dtype))
+        self.val_accuracy.update(probs, target)
+        self.val_ap.update(probs, target)
+        self.log("val/bce", bce, on_epoch=True, batch_size=target.numel())
+        self.log("val/accuracy", self.val_accuracy, on_epoch=True)
+        self.log("val/ap", self.val_ap, on_epoch=True)
+
+
+class GNPModule(_Module):
+    """Trains a `GNP` with one full-context size T and one partial size t drawn per batch."""
+
+    def __init__(
+        self,
+        model_config: ModelConfig | dict | None = None,
+        train_config: TrainConfig | dict | None = None,
+    ):
+        super().__init__(model_config, train_config)
+        self.model = GNP(self.model_config)
+        self.val_ap_prior = BinaryAveragePrecision()
+
+    def kl_weight(self) -> float:
+        """KL weight at the current step: linear warm-up from 0 when `kl_warmup_steps` > 0."""
+        cfg = self.train_config
+        if cfg.kl_warmup_steps == 0:
+            return cfg.kl_weight
+        return cfg.kl_weight * min(1.0, (self.global_step + 1) / cfg.kl_warmup_steps)
+
+    def sample_context(self, batch: Batch) -> tuple[dict[str, Tensor], int]:
+        """A random full context of size T (shuffled slice of the batch's) and a partial size t."""
+        available = batch["context_grasps"].shape[1]
+        cfg = self.train_config
+        size = available
+        if cfg.full_context is not None:
+            low, high = cfg.full_context
+            size = _randint(min(low, available), min(high, available))
+        keep = torch.randperm(available, device=batch["context_grasps"].device)[:size]
+        sliced = {**batch, **{k: batch[k][:, keep] for k in _CONTEXT_KEYS}}
+        low, high = cfg.partial_context or (0, size)
+        return sliced, _randint(min(low, size), min(high, size))
+
+    def training_step(self, batch: Batch, batch_idx: int) -> Tensor:
+        sliced, t = self.sample_context(batch)
+        weight = self.kl_weight()
+        terms = gnp_loss(self.model, sliced, t, weight)
+        self.log_dict(
+            {
+                "train/loss": terms.loss, "train/bce": terms.bce, "train/kl": terms.kl,
+                "train/kl_weight": weight,
+            },
+            on_step=False, on_epoch=True, batch_size=batch["object_cloud"].shape[0],
+        )
+        return terms.loss
+
+    def validation_step(self, batch: Batch, batch_idx: int) -> None:
+        model = self.model
+        obj = model.embedder.embed_object(batch["object_cloud"])
+        ctx = model.embedder.embed_grasps(obj, batch["context_grasps"], batch["context_local"])
+        tgt = model.embedder.embed_grasps(obj, batch["target_grasps"], batch["target_local"])
+        mu, _ = model.posterior(ctx, batch["context_labels"])
+        h = model.decoder.grasp_features(tgt)
+        z = torch.stack([mu, torch.zeros_like(mu)], dim=1)
+        logits, prior_logits = model.decoder.logits(h, z).unbind(1)
+        self._log_validation(logits, batch["target_labels"])
+        labels = batch["target_labels"].flatten().long()
+        self.val_ap_prior.update(prior_logits.sigmoid().flatten(), labels)
+        self.log("val/ap_prior", self.val_ap_prior, on_epoch=True)
+
+
+class ObservationModule(_Module):
+    """Trains an `ObservationModel` with plain BCE under the batch's true dynamics."""
+
+    def __init__(
+        self,
+        model_config: ModelConfig | dict | None = None,
+        train_config: TrainConfig | dict | None = None,
+    ):
+        super().__init__(model_config, train_config)
+        self.model = ObservationModel(self.model_config)
+
+    def training_step(self, batch: Batch, batch_idx: int) -> Tensor:
+        loss = observation_loss(self.model, batch)
+        self.log_dict(
+            {"train/loss": loss, "train/bce": loss},
+            on_step=False, on_epoch=True, batch_size=batch["object_cloud"].shape[0],
+        )
+        return loss
+
+    def validation_step(self, batch: Batch, batch_idx: int) -> None:
+        model = self.model
+        emb = model.embed(batch["object_cloud"], batch["target_grasps"], batch["target_local"])
+        logits = model.logits(emb, batch["dynamics"].unsqueeze(1)).squeeze(1)
+        self._log_validation(logits, batch["target_labels"])

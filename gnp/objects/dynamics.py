@@ -1,0 +1,49 @@
+"""Unobserved object dynamics (SPEC §1): mass, lateral friction and centre of mass."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gnp.config import DynamicsConfig
+from gnp.objects.geometry import Geometry
+
+_BATCH = 256
+_MAX_BATCHES = 1000
+
+
+@dataclass(frozen=True)
+class Dynamics:
+    """One dynamics sample of a geometry; `com` is in the object (mesh) frame, metres."""
+
+    mass: float
+    friction: float
+    com: np.ndarray  # (3,) in the object frame
+
+    def __post_init__(self) -> None:
+        com = np.array(self.com, dtype=float).reshape(-1)
+        if com.shape != (3,) or not np.all(np.isfinite(com)):
+            raise ValueError(f"com must be three finite coordinates, got {self.com!r}")
+        com.setflags(write=False)
+        object.__setattr__(self, "com", com)
+        object.__setattr__(self, "mass", float(self.mass))
+        object.__setattr__(self, "friction", float(self.friction))
+
+
+def sample_com(geometry: Geometry, rng: np.random.Generator) -> np.ndarray:
+    """A point uniform inside the convex hull: batches of bounding-box samples, outside rejected."""
+    low, high = geometry.mesh.bounds
+    for _ in range(_MAX_BATCHES):
+        points = rng.uniform(low, high, size=(_BATCH, 3))
+        inside = np.flatnonzero(geometry.contains(points))
+        if inside.size:
+            return points[inside[0]]
+    raise ValueError(f"{geometry.geometry_id}: no CoM sample fell inside the convex hull")
+
+
+def sample_dynamics(geometry: Geometry, rng: np.random.Generator, cfg: DynamicsConfig) -> Dynamics:
+    """Mass and friction uniform in the configured ranges, CoM uniform inside the convex hull."""
+    mass = rng.uniform(*cfg.mass)
+    friction = rng.uniform(*cfg.friction)
+    return Dynamics(mass=mass, friction=friction, com=sample_com(geometry, rng))

@@ -1,0 +1,279 @@
+"""Grasp stability labels in PyBullet (SPEC §2): close at the grasp force, then perturb.
+
+Protocol: the hand is fixed at the world origin (a rigid hold), the object floats at the grasp
+pose with no gravity. Both fingers close under velocity control capped at the grasp force F
+(each finger pushes with at most F). Then, for each of `n_directions` directions evenly spread
+in the plane perpendicular to the closing axis, gravity is set to `acceleration` along it for
+`hold_s`: the grasp is unstable if the object moves more than `max_translation` or rotates more
+than `max_rotation_deg` relative to the hand, or loses contact with a finger.
+
+Two modes give the same labels (checked by `gnp bench sim`):
+- ``fast``: one world per object (the object body is built once), state saved after closing
+  and restored for every direction, early exit at the first failing direction and as soon as
+  a threshold is crossed.
+- ``reference``: a fresh world for every grasp, more solver iterations, a re-close before
+  every direction and all directions simulated to the end.
+
+The object body's frame is its principal frame at the centre of mass, so that PyBullet's base
+pose (always the CoM frame) and the body frame coincide.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as pb
+
+from gnp.config import LabelConfig
+from gnp.objects.dynamics import Dynamics
+from gnp.objects.geometry import Geometry
+from gnp.sim.grasps import Grasps
+from gnp.sim.hand import FINGER_OPEN, hand_in_object, hand_urdf
+
+DT = 1.0 / 240.0
+CLOSE_SPEED = 0.1
+"""Finger closing speed (m/s)."""
+SETTLE_STEPS = 10
+"""Steps the fingers must have been still before closing counts as done."""
+CHECK_EVERY = 10
+"""Fast mode: steps between early-exit checks while holding."""
+HAND_CLOSING_AXIS = np.array([0.0, 1.0, 0.0])
+"""The hand sits at the world origin, so world directions are hand directions."""
+REST_SPEED, REST_SPIN = 1e-3, 1e-2
+"""Fast mode: below these speeds (m/s, rad/s) the object is at rest in the hand."""
+REST_CHECKS = 2
+MIN_HOLD_STEPS = 30
+"""Fast mode ends a direction early once the object has rested for REST_CHECKS checks."""
+COLLISION_TOLERANCE = 5e-4
+"""Penetration (m) above which the open gripper counts as colliding with the object."""
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """Why a grasp was labelled as it was: the worst motion seen and the direction that failed."""
+
+    stable: bool
+    translation: float
+    rotation_deg: float
+    failed_direction: int
+    lost_contact: bool
+
+
+def perturbation_directions(axis: np.ndarray, n: int) -> np.ndarray:
+    """n unit directions evenly spread in the plane perpendicular to `axis` [3]."""
+    ref = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(axis, ref)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    angles = 2 * np.pi * np.arange(n) / n
+    return np.cos(angles)[:, None] * e1 + np.sin(angles)[:, None] * e2
+
+
+def principal_frame(geometry: Geometry, dynamics: Dynamics) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation [3,3] of the principal axes about the CoM and the principal moments [3].
+
+    Uniform density scaled to the object's mass, shifted from the centroid to the sampled
+    CoM (parallel-axis theorem): the CoM offset is the property the model must infer.
+    """
+    mesh = geometry.mesh
+    inertia = mesh.moment_inertia * (dynamics.mass / mesh.mass)
+    d = np.asarray(mesh.center_mass) - dynamics.com
+    inertia = inertia + dynamics.mass * (np.dot(d, d) * np.eye(3) - np.outer(d, d))
+    moments, axes = np.linalg.eigh(inertia)
+    if np.linalg.det(axes) < 0:
+        axes[:, 2] *= -1
+    return axes, np.maximum(moments, 1e-9)
+
+
+def _quat(rotation: np.ndarray) -> list[float]:
+    """PyBullet quaternion (x, y, z, w) of a rotation matrix."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(rotation).as_quat().tolist()
+
+
+def _rotation_angle_deg(q1: tuple, q2: tuple) -> float:
+    w = abs(float(np.dot(q1, q2)))
+    return float(np.degrees(2.0 * np.arccos(min(1.0, w))))
+
+
+class Labeller:
+    """One PyBullet client that labels grasps of one object at a time.
+
+    Usage: `load(geometry, dynamics)`, then `collides(grasps)` and `label(grasps)` as often as
+    needed. Labels depend only on (object, grasp): every grasp starts from the same saved state.
+    """
+
+    def __init__(self, cfg: LabelConfig):
+        self.cfg = cfg
+        self.client = pb.connect(pb.DIRECT)
+        self._mesh_file: str | None = None
+        self._body_in_object: tuple[np.ndarray, np.ndarray] | None = None
+
+    def close(self) -> None:
+        if self.client >= 0:
+            pb.disconnect(self.client)
+            self.client = -1
+        self._remove_mesh_file()
+
+    def __enter__(self) -> Labeller:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _remove_mesh_file(self) -> None:
+        if self._mesh_file and os.path.exists(self._mesh_file):
+            os.remove(self._mesh_file)
+        self._mesh_file = None
+
+    def load(self, geometry: Geometry, dynamics: Dynamics) -> None:
+        """Build the world for one object: the hand, and the object with these dynamics."""
+        self._remove_mesh_file()
+        rot, moments = principal_frame(geometry, dynamics)
+        fd, path = tempfile.mkstemp(prefix="gnp-obj-", suffix=".obj")
+        with os.fdopen(fd, "w") as f:
+            offset = 1
+            for i, part in enumerate(geometry.parts):
+                verts = (np.asarray(part.vertices) - dynamics.com) @ rot
+                f.write(f"o part{i}\n")
+                f.writelines(f"v {x:.7f} {y:.7f} {z:.7f}\n" for x, y, z in verts)
+                f.writelines(f"f {a} {b} {c}\n" for a, b, c in np.asarray(part.faces) + offset)
+                offset += len(verts)
+        self._mesh_file = path
+        self._dynamics = dynamics
+        self._moments = moments
+        self._body_in_object = (rot, np.asarray(dynamics.com, dtype=float))
+        self._build_world(self.cfg.solver_iterations)
+
+    def _build_world(self, solver_iterations: int) -> None:
+        c = self.client
+        pb.resetSimulation(physicsClientId=c)
+        pb.setPhysicsEngineParameter(fixedTimeStep=DT, numSolverIterations=solver_iterations,
+                                     deterministicOverlappingPairs=1, physicsClientId=c)
+        pb.setGravity(0, 0, 0, physicsClientId=c)
+        self.hand = pb.loadURDF(str(hand_urdf()), useFixedBase=True, physicsClientId=c)
+        shape = pb.createCollisionShape(pb.GEOM_MESH, fileName=self._mesh_file, physicsClientId=c)
+        self.body = pb.createMultiBody(self._dynamics.mass, shape, basePosition=[0, 0, 2],
+                                       physicsClientId=c)
+        pb.changeDynamics(self.body, -1, lateralFriction=self._dynamics.friction,
+                          spinningFriction=0.0, rollingFriction=0.0,
+                          localInertiaDiagonal=self._moments.tolist(),
+                          linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
+        for j in (0, 1):
+            pb.setJointMotorControl2(self.hand, j, pb.VELOCITY_CONTROL, force=0, physicsClientId=c)
+        self._initial_state = pb.saveState(physicsClientId=c)
+
+    def _place(self, grasps: Grasps, i: int) -> None:
+        """Restore the initial state, open the fingers and put the object at grasp i's pose."""
+        c = self.client
+        pb.restoreState(self._initial_state, physicsClientId=c)
+        hand_rot, hand_pos = hand_in_object(grasps.rotation()[i : i + 1], grasps.center[i : i + 1])
+        r_wo = hand_rot[0].T
+        t_wo = -r_wo @ hand_pos[0]
+        body_rot, body_pos = self._body_in_object
+        pb.resetBasePositionAndOrientation(self.body, (r_wo @ body_pos + t_wo).tolist(),
+                                           _quat(r_wo @ body_rot), physicsClientId=c)
+        pb.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0], physicsClientId=c)
+        for j in (0, 1):
+            pb.resetJointState(self.hand, j, FINGER_OPEN, 0.0, physicsClientId=c)
+
+    def collides(self, grasps: Grasps) -> np.ndarray:
+        """Whether the fully open gripper intersects the object at each grasp pose [n] bool."""
+        out = np.zeros(len(grasps), dtype=bool)
+        for i in range(len(grasps)):
+            self._place(grasps, i)
+            pb.performCollisionDetection(physicsClientId=self.client)
+            pts = pb.getClosestPoints(self.hand, self.body, 0.0, physicsClientId=self.client)
+            out[i] = any(p[8] < -COLLISION_TOLERANCE for p in pts)
+        return out
+
+    def _close(self, force: float, max_steps: int) -> None:
+        c = self.client
+        for j in (0, 1):
+            pb.setJointMotorControl2(self.hand, j, pb.VELOCITY_CONTROL, targetVelocity=-CLOSE_SPEED,
+                                     force=force, physicsClientId=c)
+        still = 0
+        for _ in range(max_steps):
+            pb.stepSimulation(physicsClientId=c)
+            v = [pb.getJointState(self.hand, j, physicsClientId=c)[1] for j in (0, 1)]
+            still = still + 1 if max(abs(v[0]), abs(v[1])) < 1e-3 else 0
+            if still >= SETTLE_STEPS:
+                break
+
+    def _in_contact(self) -> bool:
+        c = self.client
+        return all(pb.getContactPoints(self.hand, self.body, j, -1, physicsClientId=c) for j in (0, 1))
+
+    def _hold(self, direction: np.ndarray, steps: int, start: tuple, early_exit: bool) -> tuple[float, float, bool]:
+        """Apply the perturbation; returns (max translation, max rotation in degrees, lost contact)."""
+        c, cfg = self.client, self.cfg
+        pb.setGravity(*(cfg.acceleration * direction).tolist(), physicsClientId=c)
+        max_t = max_r = 0.0
+        p0, q0 = np.asarray(start[0]), start[1]
+        still = 0
+        for k in range(1, steps + 1):
+            pb.stepSimulation(physicsClientId=c)
+            if k % CHECK_EVERY and k != steps:
+                continue
+            pos, orn = pb.getBasePositionAndOrientation(self.body, physicsClientId=c)
+            max_t = max(max_t, float(np.linalg.norm(np.asarray(pos) - p0)))
+            max_r = max(max_r, _rotation_angle_deg(q0, orn))
+            if not early_exit:
+                continue
+            if max_t > cfg.max_translation or max_r > cfg.max_rotation_deg:
+                break
+            lin, ang = pb.getBaseVelocity(self.body, physicsClientId=c)
+            resting = np.linalg.norm(lin) < REST_SPEED and np.linalg.norm(ang) < REST_SPIN
+            still = still + 1 if resting else 0
+            if still >= REST_CHECKS and k >= MIN_HOLD_STEPS:
+                break
+        pb.setGravity(0, 0, 0, physicsClientId=c)
+        return max_t, max_r, not self._in_contact()
+
+    def _label_one(self, grasps: Grasps, i: int, reference: bool) -> Outcome:
+        c, cfg = self.client, self.cfg
+        close_steps = int(round(cfg.close_s / DT))
+        hold_steps = int(round(cfg.hold_s / DT))
+        force = float(grasps.force[i])
+        directions = perturbation_directions(HAND_CLOSING_AXIS, cfg.n_directions)
+        worst_t = worst_r = 0.0
+        failed, lost = -1, False
+        closed_state = None
+        for d, direction in enumerate(directions):
+            if reference or closed_state is None:
+                self._place(grasps, i)
+                self._close(force, close_steps)
+                if not reference:
+                    closed_state = pb.saveState(physicsClientId=c)
+            else:
+                pb.restoreState(closed_state, physicsClientId=c)
+            if not self._in_contact():
+                failed, lost = d, True
+                break
+            start = pb.getBasePositionAndOrientation(self.body, physicsClientId=c)
+            t, r, lost_d = self._hold(direction, hold_steps, start, early_exit=not reference)
+            worst_t, worst_r = max(worst_t, t), max(worst_r, r)
+            bad = lost_d or t > cfg.max_translation or r > cfg.max_rotation_deg
+            if bad and failed < 0:
+                failed, lost = d, lost_d
+                if not reference:
+                    break
+        if closed_state is not None:
+            pb.removeState(closed_state, physicsClientId=c)
+        return Outcome(failed < 0, worst_t, worst_r, failed, lost)
+
+    def label(self, grasps: Grasps) -> tuple[np.ndarray, list[Outcome]]:
+        """Stability labels [n] (1 = stable) of grasps of the loaded object, with outcomes."""
+        reference = self.cfg.mode == "reference"
+        outcomes = []
+        for i in range(len(grasps)):
+            if reference:
+                self._build_world(self.cfg.reference_solver_iterations)
+            outcomes.append(self._label_one(grasps, i, reference))
+        if reference:
+            self._build_world(self.cfg.solver_iterations)
+        return np.array([o.stable for o in outcomes], dtype=np.int8), outcomes

@@ -1,0 +1,233 @@
+"""Acquisition and planning against brute force (explicit loops), bad input, and the benchmark."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from inference_toys import HIGH, LOW, Logistic, ToyGNP
+
+from gnp.acquisition import bald, choose, info_gain, score
+from gnp.bench import inference as bench
+from gnp.inference import AmortizedBelief, ParticleFilter
+from gnp.planning import expected_reward, min_force, most_feasible, normalised_regret
+from gnp.planning.reward import F_MAX
+
+TASK = Logistic(a=4.0, b=0.5)
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def data(n: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
+    g = torch.Generator().manual_seed(seed)
+    x = torch.randn(n, 2, generator=g) * 2
+    return x, torch.bernoulli(TASK(torch.tensor([[0.4, -0.3]]), x)[0], generator=g)
+
+
+def gnp_belief(n_observed: int, seed: int = 0, **kwargs) -> AmortizedBelief:
+    torch.manual_seed(seed)
+    belief = AmortizedBelief(ToyGNP().eval(), seed=seed, **kwargs)
+    if n_observed:
+        belief.update(*data(n_observed, seed))
+    return belief
+
+
+def pf_belief(n_observed: int, seed: int = 0, n: int = 400) -> ParticleFilter:
+    belief = ParticleFilter(TASK, LOW, HIGH, n, method="ibis", seed=seed)
+    if n_observed:
+        belief.update(*data(n_observed, seed))
+    return belief
+
+
+def entropy(sigma: torch.Tensor) -> float:
+    return sum(0.5 * math.log(2 * math.pi * math.e) + math.log(float(s)) for s in sigma)
+
+
+@torch.no_grad()
+def brute_force_ig(belief: AmortizedBelief, history, candidates, z) -> list[float]:
+    """Eq. 2 with explicit loops: re-encode the whole history plus (a, y) for each a and y."""
+    model = belief.model
+    x, y = history
+    h0 = entropy(model.posterior(x, y)[1]) if x.shape[0] else entropy(torch.ones(2))
+    gains = []
+    for j in range(candidates.shape[0]):
+        a = candidates[j : j + 1]
+        p1 = 0.0
+        for k in range(z.shape[0]):
+            p1 += float(model.logits(model.grasp_features(a), z[k : k + 1]).sigmoid()) / z.shape[0]
+        expected = 0.0
+        for label, p in ((0.0, 1 - p1), (1.0, p1)):
+            sigma = model.posterior(torch.cat([x, a]), torch.cat([y, torch.tensor([label])]))[1]
+            expected += p * entropy(sigma)
+        gains.append(h0 - expected)
+    return gains
+
+
+# --- information gain ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize("n_observed", [0, 6])
+def test_information_gain_equals_brute_force(n_observed):
+    belief = gnp_belief(n_observed, seed=n_observed)
+    history = data(n_observed, n_observed) if n_observed else (torch.zeros(0, 2), torch.zeros(0))
+    candidates, _ = data(7, seed=99)
+    state = belief.generator.get_state()
+    gains = info_gain.score(belief, candidates, n_samples=32)
+    belief.generator.set_state(state)
+    expected = brute_force_ig(belief, history, candidates, belief.sample(32))
+    assert gains.shape == (7,)
+    assert torch.allclose(gains, torch.tensor(expected, dtype=torch.float64), atol=1e-5)
+    at_mean = info_gain.score(belief, candidates, method="mean")
+    expected = brute_force_ig(belief, history, candidates, belief.mean()[None])
+    assert torch.allclose(at_mean, torch.tensor(expected, dtype=torch.float64), atol=1e-5)
+
+
+def test_information_gain_is_never_negative():
+    """The toy encoder never widens q(z | D) with more data, so every IG must be ≥ 0."""
+    lowest = math.inf
+    for seed in range(30):
+        belief = gnp_belief(seed % 8, seed=seed)
+        g = torch.Generator().manual_seed(1000 + seed)
+        candidates = torch.randn(20, 2, generator=g) * 3
+        lowest = min(lowest, float(info_gain.score(belief, candidates).min()))
+    assert lowest > -1e-5
+
+
+def test_bald_equals_brute_force_and_is_non_negative():
+    belief = pf_belief(8, seed=1)
+    candidates, _ = data(6, seed=50)
+    w = belief.weights()
+
+    def h(p: float) -> float:
+        return -sum(q * math.log(q) for q in (p, 1 - p) if q > 0)
+
+    expected = []
+    for j in range(6):
+        ps = [float(TASK(belief.particles[i : i + 1], candidates[j : j + 1])) for i in range(400)]
+        marginal = sum(float(w[i]) * ps[i] for i in range(400))
+        expected.append(h(marginal) - sum(float(w[i]) * h(ps[i]) for i in range(400)))
+    gains = bald.score(belief, candidates)
+    assert torch.allclose(gains, torch.tensor(expected, dtype=torch.float64), atol=1e-6)
+    for seed in range(20):
+        pool = torch.randn(20, 2, generator=torch.Generator().manual_seed(seed)) * 3
+        assert float(bald.score(pf_belief(seed % 5, seed=seed, n=200), pool).min()) > -1e-12
+
+
+def test_ig_strategy_dispatches_on_the_belief_and_choose_takes_the_argmax():
+    candidates, _ = data(20, seed=7)
+    rng = torch.Generator().manual_seed(0)
+    pf = pf_belief(5)
+    assert choose("ig", pf, candidates, rng) == int(bald.score(pf, candidates).argmax())
+    gnp = gnp_belief(5, method="mean")
+    assert choose("ig", gnp, candidates, rng) == int(
+        info_gain.score(gnp, candidates, method="mean").argmax()
+    )
+    assert torch.equal(score(lambda b, c: c[:, 0], pf, candidates), candidates[:, 0])
+
+
+def test_random_strategy_is_uniform():
+    candidates = torch.zeros(4, 2)
+    rng = torch.Generator().manual_seed(0)
+    belief = pf_belief(0)
+    picks = [choose("random", belief, candidates, rng) for _ in range(400)]
+    counts = torch.bincount(torch.tensor(picks), minlength=4)
+    assert int(counts.min()) > 70
+
+
+@pytest.mark.parametrize("strategy", ["random", "ig"])
+@pytest.mark.parametrize("make", [gnp_belief, pf_belief], ids=["gnp", "pf"])
+def test_empty_pools_are_rejected(strategy, make):
+    with pytest.raises(ValueError, match="candidate pool is empty"):
+        choose(strategy, make(2), torch.zeros(0, 2), torch.Generator())
+
+
+def test_unknown_strategy_and_wrong_pool_shape_are_rejected():
+    with pytest.raises(ValueError, match="strategy"):
+        score("greedy", pf_belief(0), torch.zeros(3, 2))
+    with pytest.raises(ValueError, match="features"):
+        info_gain.score(gnp_belief(3), torch.zeros(3, 5))
+    with pytest.raises(ValueError, match=r"\[n, Dx\]"):
+        info_gain.score(gnp_belief(3), torch.zeros(3))
+    with pytest.raises(TypeError):
+        bald.score(gnp_belief(3), torch.zeros(3, 2))
+
+
+# --- planners -----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("make", [gnp_belief, pf_belief], ids=["gnp", "pf"])
+def test_most_feasible_is_the_brute_force_argmax_under_the_limit(make):
+    belief = make(6)
+    candidates, _ = data(30, seed=11)
+    forces = torch.linspace(5, 20, 30)
+    for limit in (10.0, 15.0, 20.0):
+        state = belief.generator.get_state()
+        chosen = most_feasible(belief, candidates, forces, limit)
+        belief.generator.set_state(state)
+        p = belief.predict(candidates)
+        best = max((j for j in range(30) if forces[j] <= limit), key=lambda j: float(p[j]))
+        assert chosen == best and forces[chosen] <= limit
+    assert most_feasible(belief, candidates, forces, 4.0) is None
+    with pytest.raises(ValueError, match="forces"):
+        most_feasible(belief, candidates, forces[:5], 20.0)
+    with pytest.raises(ValueError, match="empty"):
+        most_feasible(belief, candidates[:0], forces[:0], 20.0)
+
+
+@pytest.mark.parametrize("planner", ["mc", "ml"])
+@pytest.mark.parametrize("make", [gnp_belief, pf_belief], ids=["gnp", "pf"])
+def test_min_force_is_the_brute_force_argmax_of_expected_reward(make, planner):
+    belief = make(6)
+    candidates, _ = data(40, seed=12)
+    forces = 5 + 15 * torch.rand(40, generator=torch.Generator().manual_seed(3))
+    state = belief.generator.get_state()
+    chosen = min_force(belief, candidates, forces, planner=planner)
+    belief.generator.set_state(state)
+    params = belief.sample(128) if planner == "mc" else belief.mean()[None]
+    rewards = []
+    for j in range(40):
+        p = sum(
+            float(belief.probabilities(params[k : k + 1], candidates[j : j + 1]))
+            for k in range(params.shape[0])
+        ) / params.shape[0]
+        rewards.append(p * (F_MAX - float(forces[j])) + (1 - p) * -F_MAX)
+    assert chosen == max(range(40), key=rewards.__getitem__)
+    with pytest.raises(ValueError, match="planner"):
+        min_force(belief, candidates, forces, planner="greedy")
+
+
+def test_expected_reward_and_regret():
+    p = torch.tensor([1.0, 0.0, 0.5])
+    forces = torch.tensor([5.0, 10.0, 20.0])
+    assert expected_reward(p, forces).tolist() == [15.0, -20.0, -10.0]
+    labels = torch.tensor([0, 1, 1])
+    assert normalised_regret(forces, labels, 1) == 0.0
+    assert normalised_regret(forces, labels, 2) == pytest.approx(10 / 15)
+    assert normalised_regret(forces, labels, 0) == pytest.approx((10 + 20) / 15)
+    assert normalised_regret(forces, torch.zeros(3), 0) is None
+
+
+# --- benchmark ----------------------------------------------------------------------------------
+
+def test_benchmark_reports_update_and_ig_times():
+    model, likelihood, objects = bench.random_problem(n_objects=1, n_grasps=30)
+    result = bench.run(
+        model, likelihood, objects, [-1.0] * 5, [1.0] * 5, n_particles=(10, 100), n_updates=2,
+        pool_size=5,
+    )
+    assert set(result) == {"gnp", "pf", "config"}
+    stats = {"wall_mean", "wall_std", "cpu_mean", "cpu_std", "n"}
+    assert set(result["gnp"]) == {"update", "ig"} and set(result["gnp"]["update"]) == stats
+    assert set(result["pf"]) == {"sis", "ibis"}
+    for method in ("sis", "ibis"):
+        assert set(result["pf"][method]) == {"10", "100"}
+        entry = result["pf"][method]["100"]
+        assert set(entry["update"]) == stats and entry["update"]["n"] == 2
+        assert set(entry["ratio"]) == {"update_wall", "update_cpu", "ig_wall", "ig_cpu"}
+        assert all(v > 0 for v in entry["ratio"].values())
+    assert result["config"]["threads"] == 1

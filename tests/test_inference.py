@@ -1,0 +1,276 @@
+"""Beliefs: particle filters against a grid-exact posterior, the amortized belief, bad input."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import pytest
+import torch
+from inference_toys import HIGH, LOW, Grid, Logistic, ToyGNP, train
+
+from gnp.inference import AmortizedBelief, DegenerateWeightsWarning, ParticleFilter
+from gnp.inference.amortized import gaussian_entropy
+from gnp.inference.moves import IndependentMH, RandomWalkMH, fit_gaussian
+from gnp.inference.resampling import ess, normalise, systematic
+
+TASK = Logistic(a=4.0, b=0.5)
+X_SCALE = 2.0
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def observations(n: int, seed: int, theta=(0.4, -0.3)) -> tuple[torch.Tensor, torch.Tensor]:
+    g = torch.Generator().manual_seed(seed)
+    x = torch.randn(n, 2, generator=g) * X_SCALE
+    return x, torch.bernoulli(TASK(torch.tensor([theta]), x)[0], generator=g)
+
+
+# --- resampling ---------------------------------------------------------------------------------
+
+def test_systematic_resampling_copies_each_particle_floor_or_ceil_of_n_w():
+    g = torch.Generator().manual_seed(0)
+    log_w = torch.randn(1000, generator=g, dtype=torch.float64) * 3
+    log_w[::7] = -torch.inf
+    w = normalise(log_w)
+    counts = torch.bincount(systematic(log_w, g), minlength=1000).to(torch.float64)
+    assert counts.sum() == 1000
+    assert bool(((counts >= torch.floor(1000 * w)) & (counts <= torch.ceil(1000 * w))).all())
+    assert bool((counts[::7] == 0).all())
+
+
+def test_ess_is_one_over_sum_of_squared_weights():
+    log_w = torch.tensor([0.0, -1.0, -2.0, -700.0])
+    w = normalise(log_w)
+    assert ess(log_w) == pytest.approx(1 / float((w * w).sum()))
+    assert ess(torch.zeros(50)) == pytest.approx(50)
+
+
+# --- MCMC kernels -------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("kernel", [IndependentMH(), RandomWalkMH()])
+def test_kernels_leave_the_posterior_invariant(kernel):
+    """Particles drawn from the (grid) posterior stay distributed as the posterior."""
+    x, y = observations(20, seed=3)
+    grid = Grid(TASK, 401)
+    grid.update(x, y)
+    g = torch.Generator().manual_seed(1)
+    n = 20000
+    cell = 2 / 400
+    idx = torch.multinomial(grid.weights(), n, replacement=True, generator=g)
+    jitter = (torch.rand(n, 2, generator=g, dtype=torch.float64) - 0.5) * cell
+    theta = (grid.points[idx] + jitter).clamp(-1, 1).float()
+    pf = ParticleFilter(TASK, LOW, HIGH, n)
+    box = pf.box
+
+    def score(p):
+        return pf.log_likelihood(p, x, y.double())
+
+    log_lik = score(theta)
+    fit = fit_gaussian(theta, torch.full((n,), 1 / n, dtype=torch.float64))
+    accepted = 0.0
+    for _ in range(10):
+        theta, log_lik, acc = kernel(theta, log_lik, score, fit, box, g)
+        accepted += float(acc.double().mean()) / 10
+    mean = theta.double().mean(0)
+    sd = theta.double().std(0)
+    grid_sd = (grid.weights() @ (grid.points - grid.mean()) ** 2).sqrt()
+    assert accepted > 0.2
+    assert torch.allclose(mean, grid.mean(), atol=0.01)
+    assert torch.allclose(sd, grid_sd, rtol=0.05)
+    assert bool(box.contains(theta).all())
+
+
+# --- particle filters against the grid posterior -------------------------------------------------
+
+def test_ibis_matches_the_exact_posterior_where_sis_collapses():
+    """10,000 particles, 50 updates of 4 grasps each: IBIS tracks the grid posterior mean and
+    predictive at every step and keeps a healthy ESS; SIS's weights degenerate."""
+    x, y = observations(200, seed=1)
+    x_test, _ = observations(30, seed=2)
+    grid = Grid(TASK, 201)
+    n = 10_000
+    ibis = ParticleFilter(TASK, LOW, HIGH, n, method="ibis", seed=0)
+    sis = ParticleFilter(TASK, LOW, HIGH, n, method="sis", seed=0)
+    d_mean, d_pred = [], []
+    for step in range(50):
+        batch = slice(4 * step, 4 * step + 4)
+        grid.update(x[batch], y[batch])
+        ibis.update(x[batch], y[batch])
+        sis.update(x[batch], y[batch])
+        d_mean.append(float((ibis.mean().double() - grid.mean()).abs().max()))
+        d_pred.append(float((ibis.predict(x_test).double() - grid.predict(x_test)).abs().max()))
+    centred = grid.points - grid.mean()
+    grid_cov = (grid.weights()[:, None] * centred).T @ centred
+    assert max(d_mean) < 0.03, d_mean
+    assert max(d_pred) < 0.02, d_pred
+    assert torch.allclose(ibis.covariance().diagonal(), grid_cov.diagonal(), rtol=0.15)
+    assert ibis.ess() > n / 10
+    assert ibis.n_resampled > 0
+    assert sis.ess() < n / 100
+    assert sis.n_resampled == 0
+
+
+def test_predictions_average_every_weighted_particle():
+    pf = ParticleFilter(TASK, LOW, HIGH, 300, method="sis", seed=4)
+    x, y = observations(10, seed=5)
+    pf.update(x, y)
+    x_test, _ = observations(7, seed=6)
+    w = pf.weights()
+    per_particle = [TASK(pf.particles[i : i + 1], x_test)[0].double() for i in range(300)]
+    expected = sum(float(w[i]) * per_particle[i] for i in range(300))
+    assert torch.allclose(pf.predict(x_test).double(), expected, atol=1e-6)
+    assert torch.allclose(pf.mean().double(), w @ pf.particles.double(), atol=1e-6)
+
+
+def test_reset_returns_to_the_prior_particles():
+    pf = ParticleFilter(TASK, LOW, HIGH, 500, seed=2)
+    start = pf.particles.clone()
+    pf.update(*observations(30, seed=0))
+    pf.reset()
+    assert torch.equal(pf.particles, start) and pf.ess() == pytest.approx(500)
+    assert pf.grasps is None and pf.labels.numel() == 0
+
+
+def test_impossible_observation_is_reported_not_nan():
+    """A likelihood that gives every particle p = 0 for the observed label."""
+    pf = ParticleFilter(lambda p, g: torch.zeros(p.shape[0], g.shape[0]), LOW, HIGH, 100)
+    before = pf.weights().clone()
+    with pytest.warns(DegenerateWeightsWarning, match="every particle"):
+        pf.update(torch.zeros(2, 2), torch.tensor([1, 1]))
+    assert pf.n_degenerate == 2
+    assert torch.allclose(pf.weights(), before)
+    for value in (pf.mean(), pf.predict(torch.zeros(3, 2)), torch.tensor(pf.ess()),
+                  torch.tensor(pf.entropy())):
+        assert bool(torch.isfinite(value).all())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        pf.update(torch.zeros(1, 2), torch.tensor([0]))  # p(y = 0) = 1: fine
+    assert pf.n_degenerate == 2
+
+
+def test_near_impossible_observations_keep_weights_finite():
+    """Sharp likelihoods that underflow to 0/1 in float32 for most particles."""
+    sharp = Logistic(a=500.0)
+    pf = ParticleFilter(sharp, LOW, HIGH, 1000, method="ibis")
+    x, y = observations(40, seed=8)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DegenerateWeightsWarning)
+        pf.update(x, 1 - y)
+    assert bool(torch.isfinite(pf.weights()).all()) and math.isfinite(pf.ess())
+    assert bool(torch.isfinite(pf.predict(x)).all())
+
+
+# --- amortized belief ---------------------------------------------------------------------------
+
+def test_incremental_updates_equal_one_pass_over_the_history():
+    torch.manual_seed(0)
+    model = ToyGNP().eval()
+    belief = AmortizedBelief(model)
+    x, y = observations(12, seed=0)
+    for batch in (slice(0, 1), slice(1, 5), slice(5, 12)):
+        belief.update(x[batch], y[batch])
+    with torch.no_grad():
+        mu, sigma = model.posterior(x, y)
+    assert torch.allclose(belief.posterior()[0], mu)
+    assert torch.allclose(belief.posterior()[1], sigma)
+    expected = torch.distributions.Normal(mu, sigma).entropy().sum()
+    assert belief.entropy() == pytest.approx(float(expected), abs=1e-5)
+    assert belief.n_observed == 12
+    belief.reset()
+    assert torch.equal(belief.posterior()[1], torch.ones(2)) and belief.pooled is None
+
+
+def test_gaussian_entropy_closed_form():
+    sigma = torch.tensor([[0.5, 2.0, 1e-3]])
+    expected = torch.distributions.Normal(torch.zeros(3), sigma).entropy().sum(-1).double()
+    assert torch.allclose(gaussian_entropy(sigma), expected)
+
+
+def test_amortized_predict_monte_carlo_and_posterior_mean():
+    torch.manual_seed(1)
+    model = ToyGNP().eval()
+    belief = AmortizedBelief(model, n_samples=16, seed=3)
+    belief.update(*observations(5, seed=1))
+    x_test, _ = observations(6, seed=2)
+    state = belief.generator.get_state()
+    mc = belief.predict(x_test)
+    belief.generator.set_state(state)
+    z = belief.sample(16)
+    with torch.no_grad():
+        expected = model.logits(model.grasp_features(x_test), z).sigmoid().mean(0)
+        at_mean = model.logits(model.grasp_features(x_test), belief.mean()[None]).sigmoid()[0]
+    assert torch.allclose(mc, expected)
+    assert torch.allclose(belief.predict(x_test, method="mean"), at_mean)
+
+
+@pytest.fixture(scope="module")
+def trained_gnp() -> ToyGNP:
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    return train(ToyGNP(width=32), TASK, steps=1500, generator=torch.Generator().manual_seed(0))
+
+
+def test_trained_gnp_approaches_the_exact_predictive(trained_gnp):
+    """After 20 observations the GNP's predictive is close to the grid-exact one."""
+    errors = []
+    g = torch.Generator().manual_seed(123)
+    for task in range(10):
+        _, x, y = TASK.simulate(1, 20, g)
+        x, y = x[0] * X_SCALE, y[0]
+        x_test = torch.randn(100, 2, generator=g) * X_SCALE
+        grid = Grid(TASK, 201)
+        grid.update(x, y)
+        belief = AmortizedBelief(trained_gnp, n_samples=256, seed=task)
+        for i in range(20):
+            belief.update(x[i : i + 1], y[i : i + 1])
+        errors.append(float((belief.predict(x_test).double() - grid.predict(x_test)).abs().mean()))
+    assert sum(errors) / len(errors) < 0.1, errors
+
+
+# --- bad input ----------------------------------------------------------------------------------
+
+def beliefs():
+    torch.manual_seed(0)
+    return [AmortizedBelief(ToyGNP().eval()), ParticleFilter(TASK, LOW, HIGH, 50)]
+
+
+@pytest.mark.parametrize("belief", beliefs(), ids=["gnp", "pf"])
+@pytest.mark.parametrize("labels", [[0, 2], [0.5, 1], [-1, 0], [float("nan"), 1]])
+def test_labels_outside_0_1_are_rejected_by_value(belief, labels):
+    with pytest.raises(ValueError, match="labels must be 0 or 1") as err:
+        belief.update(torch.zeros(2, 2), torch.tensor(labels))
+    bad = [v for v in labels if v not in (0, 1)]
+    assert str(bad[0]) in str(err.value)
+
+
+@pytest.mark.parametrize("belief", beliefs(), ids=["gnp", "pf"])
+def test_misshapen_input_is_rejected(belief):
+    with pytest.raises(ValueError, match="shape"):
+        belief.update(torch.zeros(3, 2), torch.tensor([0, 1]))
+    with pytest.raises(ValueError, match="empty"):
+        belief.update(torch.zeros(0, 2), torch.zeros(0))
+    with pytest.raises(ValueError, match="0/1"):
+        belief.update(torch.zeros(1, 2), "stable")
+    belief.update(torch.zeros(1, 2), torch.tensor([1]))
+    with pytest.raises(ValueError, match="history"):
+        belief.update(torch.zeros(1, 3), torch.tensor([1]))
+    with pytest.raises(ValueError, match="history"):
+        belief.predict(torch.zeros(2, 3))
+
+
+def test_bad_configuration_is_rejected():
+    with pytest.raises(ValueError, match="method"):
+        ParticleFilter(TASK, LOW, HIGH, 10, method="smc")
+    with pytest.raises(ValueError, match="low < high"):
+        ParticleFilter(TASK, HIGH, LOW, 10)
+    with pytest.raises(ValueError, match="kernel"):
+        ParticleFilter(TASK, LOW, HIGH, 10, kernel="hmc")
+    with pytest.raises(ValueError, match="method"):
+        AmortizedBelief(ToyGNP(), method="exact")

@@ -1,0 +1,291 @@
+"""Fast tests of the neural models on random tensors and a tiny synthetic grasping task."""
+
+from __future__ import annotations
+
+import lightning as L
+import pytest
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from gnp.models.components.decoder import Decoder
+from gnp.models.components.encoder import Encoder
+from gnp.models.components.grasp_embedding import GraspEmbedder
+from gnp.models.components.pointnet import PointNet
+from gnp.models.config import DYNAMICS_DIM, GRASP_DIM, ModelConfig, TrainConfig
+from gnp.models.gnp import GNP, ObservationModel
+from gnp.models.loss import gnp_loss, kl_diag_gaussian, observation_loss
+from gnp.models.modules import GNPModule, ObservationModule
+
+pytestmark = pytest.mark.filterwarnings("ignore:You defined a `validation_step`")
+
+TINY = ModelConfig(
+    global_widths=(16,), global_dim=4, local_widths=(16,), local_dim=4,
+    encoder_widths=(32, 32), encoder_head_widths=(32,), decoder_widths=(32, 16),
+)
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_thread():
+    """One intra-op thread: on a small shared CPU, tiny models train several times faster."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def random_batch(b: int = 2, t: int = 6, m: int = 4, p: int = 32, n_local: int = 8) -> dict:
+    g = torch.Generator().manual_seed(0)
+    return {
+        "object_cloud": torch.randn(b, p, 3, generator=g),
+        "context_grasps": torch.randn(b, t, GRASP_DIM, generator=g),
+        "context_local": torch.randn(b, t, n_local, 3, generator=g),
+        "context_labels": torch.randint(0, 2, (b, t), generator=g).float(),
+        "target_grasps": torch.randn(b, m, GRASP_DIM, generator=g),
+        "target_local": torch.randn(b, m, n_local, 3, generator=g),
+        "target_labels": torch.randint(0, 2, (b, m), generator=g).float(),
+        "dynamics": torch.rand(b, DYNAMICS_DIM, generator=g) * 2 - 1,
+    }
+
+
+# ---------------------------------------------------------------- components
+
+
+def test_pointnet_leading_dims_and_permutation_invariance() -> None:
+    net = PointNet(3, (8, 16), out_dim=5)
+    x = torch.randn(2, 3, 10, 3)
+    out = net(x)
+    assert out.shape == (2, 3, 5)
+    torch.testing.assert_close(net(x[..., torch.randperm(10), :]), out)
+    assert net(torch.randn(10, 3)).shape == (5,)
+
+
+def test_embedder_shapes() -> None:
+    emb = GraspEmbedder(GRASP_DIM, (8,), 4, (8,), 6)
+    obj = emb.embed_object(torch.randn(2, 32, 3))
+    assert obj.shape == (2, 4)
+    out = emb.embed_grasps(obj, torch.randn(2, 7, GRASP_DIM), torch.randn(2, 7, 8, 3))
+    assert out.shape == (2, 7, emb.embedding_dim) and emb.embedding_dim == GRASP_DIM + 6 + 4
+    torch.testing.assert_close(out[:, 3, -4:], obj)
+
+
+def test_encoder_empty_set_is_standard_normal() -> None:
+    enc = Encoder(10, (16, 16), (8,), latent_dim=5)
+    mu, sigma = enc.posterior(torch.randn(3, 0, 10), torch.zeros(3, 0))
+    assert mu.shape == sigma.shape == (3, 5)
+    assert torch.equal(mu, torch.zeros(3, 5)) and torch.equal(sigma, torch.ones(3, 5))
+    mask = torch.zeros(3, 4, dtype=torch.bool)
+    mu, sigma = enc.posterior(torch.randn(3, 4, 10), torch.ones(3, 4), mask)
+    assert torch.equal(mu, torch.zeros(3, 5)) and torch.equal(sigma, torch.ones(3, 5))
+    mu, sigma = enc.posterior(torch.randn(3, 4, 10), torch.ones(3, 4))
+    assert (sigma > 1e-4).all() and not torch.equal(sigma, torch.ones(3, 5))
+
+
+def test_encoder_extend_equals_full_reencode() -> None:
+    enc = Encoder(10, (16, 16), (8,), latent_dim=5)
+    emb, labels = torch.randn(2, 6, 10), torch.randint(0, 2, (2, 6)).float()
+    cand = torch.randn(2, 4, 10)
+    for history in (0, 6):
+        pooled = enc.pool(enc.point_features(emb[:, :history], labels[:, :history]))
+        for y in (0.0, 1.0):
+            ext = enc.extend(pooled, enc.point_features(cand, torch.full((2, 4), y)))
+            mu, sigma = enc.head(ext)
+            assert mu.shape == (2, 4, 5)
+            for j in range(4):
+                full_emb = torch.cat([emb[:, :history], cand[:, j : j + 1]], 1)
+                full_y = torch.cat([labels[:, :history], torch.full((2, 1), y)], 1)
+                ref_mu, ref_sigma = enc.posterior(full_emb, full_y)
+                torch.testing.assert_close(mu[:, j], ref_mu)
+                torch.testing.assert_close(sigma[:, j], ref_sigma)
+
+
+def test_encoder_mask_equals_subset() -> None:
+    enc = Encoder(10, (16, 16), (8,), latent_dim=3)
+    emb, labels = torch.randn(2, 6, 10), torch.randint(0, 2, (2, 6)).float()
+    mask = torch.tensor([[1, 1, 0, 1, 0, 0]] * 2, dtype=torch.bool)
+    keep = mask[0]
+    for a, b in zip(enc.posterior(emb, labels, mask), enc.posterior(emb[:, keep], labels[:, keep])):
+        torch.testing.assert_close(a, b)
+
+
+def test_decoder_split_equals_unsplit_reference() -> None:
+    dec = Decoder(12, 5, (16, 8))
+    emb, z = torch.randn(3, 7, 12), torch.randn(3, 4, 5)
+    out = dec.logits(dec.grasp_features(emb), z)
+    assert out.shape == (3, 4, 7)
+    w = torch.cat([dec.grasp_layer.weight, dec.latent_layer.weight], 1)
+    pairs = torch.cat([emb.unsqueeze(1).expand(3, 4, 7, 12), z.unsqueeze(2).expand(3, 4, 7, 5)], -1)
+    ref = dec.rest(torch.relu(pairs @ w.T + dec.grasp_layer.bias)).squeeze(-1)
+    torch.testing.assert_close(out, ref)
+
+
+def test_decoder_chunked_equals_unchunked_and_scales() -> None:
+    dec = Decoder(20, 5, (32, 16))
+    h = dec.grasp_features(torch.randn(50, 20))
+    z = torch.randn(300, 5)
+    with torch.no_grad():
+        full = dec.logits(h, z, max_elements=1 << 30)
+        torch.testing.assert_close(dec.logits(h, z, max_elements=50 * 32 * 7), full)
+        torch.testing.assert_close(dec.logits(h, z, max_elements=1), full)
+        big = dec.logits(dec.grasp_features(torch.randn(200, 20)), torch.randn(10_000, 5))
+    assert big.shape == (10_000, 200) and torch.isfinite(big).all()
+
+
+def test_kl_zero_for_identical_and_matches_torch() -> None:
+    g = torch.Generator().manual_seed(1)
+    mu_q, mu_p = torch.randn(4, 5, generator=g), torch.randn(4, 5, generator=g)
+    s_q, s_p = torch.rand(4, 5, generator=g) + 0.1, torch.rand(4, 5, generator=g) + 0.1
+    torch.testing.assert_close(kl_diag_gaussian(mu_q, s_q, mu_q, s_q), torch.zeros(4))
+    ref = torch.distributions.kl_divergence(
+        torch.distributions.Normal(mu_q, s_q), torch.distributions.Normal(mu_p, s_p)
+    ).sum(-1)
+    torch.testing.assert_close(kl_diag_gaussian(mu_q, s_q, mu_p, s_p), ref)
+
+
+# ---------------------------------------------------------------- models and losses
+
+
+def test_gnp_and_observation_model_shapes() -> None:
+    batch = random_batch()
+    gnp = GNP(TINY)
+    emb = gnp.embed(batch["object_cloud"], batch["context_grasps"], batch["context_local"])
+    assert emb.shape == (2, 6, gnp.embedder.embedding_dim)
+    mu, sigma = gnp.posterior(emb, batch["context_labels"])
+    assert mu.shape == sigma.shape == (2, TINY.latent_dim)
+    assert gnp.predict(batch, mu).shape == (2, 4)
+    probs = gnp.predict(batch, torch.randn(2, 9, TINY.latent_dim))
+    assert probs.shape == (2, 9, 4) and ((probs >= 0) & (probs <= 1)).all()
+    obs = ObservationModel(TINY)
+    assert obs.predict(batch).shape == (2, 4)
+    assert obs.predict(batch, torch.randn(2, 11, DYNAMICS_DIM)).shape == (2, 11, 4)
+
+
+def test_losses_finite_and_prior_kl_at_t0() -> None:
+    batch = random_batch()
+    gnp = GNP(TINY)
+    for t in (0, 3, 6):
+        terms = gnp_loss(gnp, batch, t)
+        assert all(torch.isfinite(x) for x in terms)
+        terms.loss.backward()
+    torch.manual_seed(0)
+    terms = gnp_loss(gnp, batch, 0, kl_weight=0.5)
+    enc = gnp.encoder
+    emb_c = gnp.embed(batch["object_cloud"], batch["context_grasps"], batch["context_local"])
+    emb_t = gnp.embed(batch["object_cloud"], batch["target_grasps"], batch["target_local"])
+    mu, sigma = enc.posterior(torch.cat([emb_c, emb_t], 1),
+                              torch.cat([batch["context_labels"], batch["target_labels"]], 1))
+    kl_prior = kl_diag_gaussian(mu, sigma, torch.zeros_like(mu), torch.ones_like(sigma)).mean()
+    torch.testing.assert_close(terms.kl, kl_prior)
+    torch.testing.assert_close(terms.loss, terms.bce + 0.5 * terms.kl / 4)
+    assert torch.isfinite(observation_loss(ObservationModel(TINY), batch))
+
+
+def test_module_context_sampling_and_hparams() -> None:
+    train = TrainConfig(full_context=(3, 4), partial_context=(1, 2), kl_warmup_steps=10)
+    module = GNPModule(TINY, train)
+    for _ in range(10):
+        sliced, t = module.sample_context(random_batch())
+        size = sliced["context_grasps"].shape[1]
+        assert 3 <= size <= 4 and 1 <= t <= 2
+        assert sliced["context_local"].shape[1] == sliced["context_labels"].shape[1] == size
+    assert module.kl_weight() == pytest.approx(0.1)
+    clone = GNPModule(**module.hparams)
+    assert clone.model_config == TINY and clone.train_config == module.train_config
+
+
+# ---------------------------------------------------------------- training on a synthetic task
+
+
+class ThresholdTask(Dataset):
+    """Objects with a hidden threshold θ ~ U(-0.8, 0.8): a grasp is stable iff its force > θ.
+
+    Geometry is noise, so only the labelled context reveals θ; the observation model sees θ as
+    the first dynamics entry.
+    """
+
+    def __init__(self, n_objects: int, n_context: int = 25, n_target: int = 25, seed: int = 0):
+        g = torch.Generator().manual_seed(seed)
+        n = n_context + n_target
+        self.theta = torch.rand(n_objects, generator=g) * 1.6 - 0.8
+        grasps = torch.rand(n_objects, n, GRASP_DIM, generator=g) * 2 - 1
+        labels = (grasps[..., -1] > self.theta[:, None]).float()
+        local = torch.randn(n_objects, n, 4, 3, generator=g)
+        dynamics = torch.zeros(n_objects, DYNAMICS_DIM)
+        dynamics[:, 0] = self.theta
+        self.items = {
+            "object_cloud": torch.randn(n_objects, 16, 3, generator=g),
+            "context_grasps": grasps[:, :n_context], "context_local": local[:, :n_context],
+            "context_labels": labels[:, :n_context],
+            "target_grasps": grasps[:, n_context:], "target_local": local[:, n_context:],
+            "target_labels": labels[:, n_context:], "dynamics": dynamics,
+        }
+
+    def __len__(self) -> int:
+        return len(self.theta)
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        return {k: v[i] for k, v in self.items.items()}
+
+
+TASK_CONFIG = TINY.model_copy(
+    update={"latent_dim": 2, "encoder_widths": (64, 64), "decoder_widths": (64, 32)}
+)
+
+
+def _trainer(max_steps: int) -> L.Trainer:
+    return L.Trainer(
+        max_steps=max_steps, accelerator="cpu", logger=False, enable_checkpointing=False,
+        enable_progress_bar=False, enable_model_summary=False, num_sanity_val_steps=0,
+    )
+
+
+@pytest.fixture(scope="module")
+def task_loaders() -> tuple[DataLoader, DataLoader]:
+    return (
+        DataLoader(ThresholdTask(2048, seed=0), batch_size=32, shuffle=True),
+        DataLoader(ThresholdTask(256, seed=1), batch_size=128),
+    )
+
+
+@pytest.fixture(scope="module")
+def trained_gnp(task_loaders: tuple[DataLoader, DataLoader]) -> tuple[GNPModule, dict, dict]:
+    L.seed_everything(0, verbose=False)
+    train, val = task_loaders
+    module = GNPModule(TASK_CONFIG)
+    before = _trainer(1).validate(module, val, verbose=False)[0]
+    trainer = _trainer(400)
+    trainer.fit(module, train)
+    assert {"train/loss", "train/bce", "train/kl"} <= trainer.callback_metrics.keys()
+    after = trainer.validate(module, val, verbose=False)[0]
+    return module, before, after
+
+
+def test_gnp_training_reduces_loss(trained_gnp: tuple[GNPModule, dict, dict]) -> None:
+    _, before, after = trained_gnp
+    assert after["val/bce"] < before["val/bce"] - 0.2
+    assert after["val/ap"] > after["val/ap_prior"] + 0.03
+
+
+def test_posterior_contracts_with_context(
+    trained_gnp: tuple[GNPModule, dict, dict], task_loaders: tuple[DataLoader, DataLoader]
+) -> None:
+    module, _, _ = trained_gnp
+    batch = next(iter(task_loaders[1]))
+    model = module.model.eval()
+    with torch.no_grad():
+        emb = model.embed(batch["object_cloud"], batch["context_grasps"], batch["context_local"])
+        sigmas = [model.posterior(emb[:, :n], batch["context_labels"][:, :n])[1].mean().item()
+                  for n in (0, 1, 5, 10, 25)]
+    assert sigmas[0] == 1.0
+    assert all(a > b for a, b in zip(sigmas, sigmas[1:])), sigmas
+
+
+def test_observation_module_trains(task_loaders: tuple[DataLoader, DataLoader]) -> None:
+    L.seed_everything(0, verbose=False)
+    train, val = task_loaders
+    module = ObservationModule(TASK_CONFIG)
+    before = _trainer(1).validate(module, val, verbose=False)[0]
+    trainer = _trainer(100)
+    trainer.fit(module, train)
+    assert "train/loss" in trainer.callback_metrics
+    after = trainer.validate(module, val, verbose=False)[0]
+    assert after["val/bce"] < before["val/bce"] - 0.2
