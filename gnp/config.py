@@ -119,6 +119,10 @@ class FeatureConfig(_Strict):
     scale: float = Field(default=0.15, gt=0)
 
 
+RUNTIME_FIELDS = {"workers", "objects_per_chunk"}
+"""Fields that change how work is run, never what it produces: left out of hashes."""
+
+
 class Config(_Strict):
     """An experiment: which objects, which grasps, how they are labelled and featurised."""
 
@@ -130,6 +134,7 @@ class Config(_Strict):
     label: LabelConfig = LabelConfig()
     features: FeatureConfig = FeatureConfig()
     workers: int = Field(default=1, ge=1)
+    objects_per_chunk: int = Field(default=10, ge=1)
 
     @model_validator(mode="after")
     def _families(self) -> Config:
@@ -140,7 +145,7 @@ class Config(_Strict):
 
     def hash(self, *, exclude: set[str] | None = None) -> str:
         """Stable content hash of the config (fields in `exclude` left out)."""
-        data = self.model_dump(mode="json", exclude=exclude or {"workers"})
+        data = self.model_dump(mode="json", exclude=exclude or RUNTIME_FIELDS)
         blob = json.dumps(data, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 

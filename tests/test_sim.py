@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 from gnp.config import Config, GraspConfig, LabelConfig
-from gnp.data.chunks import label_chunks, make_chunks
+from concurrent.futures import ProcessPoolExecutor
+
+from gnp.data.chunks import label_chunk, make_chunks
 from gnp.data.objects import object_specs
 from gnp.objects import Dynamics, make_box
 from gnp.sim.grasps import GraspError, Grasps, sample_antipodal, sample_grasps
@@ -141,9 +143,11 @@ def tiny_config(**label) -> Config:
 def test_same_seed_same_labels_across_runs_and_workers():
     cfg = tiny_config()
     specs = object_specs(cfg)
-    one = label_chunks(cfg, make_chunks(specs, 1), workers=1)
-    two = label_chunks(cfg, make_chunks(specs, 2), workers=2)
-    again = label_chunks(cfg, make_chunks(specs, 100), workers=1)
+    one = [o for chunk in make_chunks(specs, 1) for o in label_chunk(cfg, chunk)[0]]
+    chunks = make_chunks(specs, 2)
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        two = [o for objs, _ in pool.map(label_chunk, [cfg] * len(chunks), chunks) for o in objs]
+    again = label_chunk(cfg, make_chunks(specs, 100)[0])[0]
     for a, b, c in zip(one, two, again, strict=True):
         assert a.spec == b.spec == c.spec
         assert np.array_equal(a.labels, b.labels) and np.array_equal(a.labels, c.labels)

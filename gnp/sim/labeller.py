@@ -42,11 +42,11 @@ CHECK_EVERY = 10
 """Fast mode: steps between early-exit checks while holding."""
 HAND_CLOSING_AXIS = np.array([0.0, 1.0, 0.0])
 """The hand sits at the world origin, so world directions are hand directions."""
-REST_SPEED, REST_SPIN = 1e-3, 1e-2
-"""Fast mode: below these speeds (m/s, rad/s) the object is at rest in the hand."""
-REST_CHECKS = 2
 MIN_HOLD_STEPS = 30
-"""Fast mode ends a direction early once the object has rested for REST_CHECKS checks."""
+"""Fast mode: the earliest step at which a direction may be accepted as holding."""
+SETTLE_MARGIN = 0.5
+"""Fast mode accepts a direction when even drifting on at its current speed to the end of the
+hold the object would stay within this fraction of both thresholds."""
 COLLISION_TOLERANCE = 5e-4
 """Penetration (m) above which the open gripper counts as colliding with the object."""
 
@@ -93,6 +93,18 @@ def _quat(rotation: np.ndarray) -> list[float]:
     from scipy.spatial.transform import Rotation
 
     return Rotation.from_matrix(rotation).as_quat().tolist()
+
+
+def _settled(speeds: tuple[float, float], prev: tuple[float, float], moved: float, turned: float,
+             remaining_s: float, cfg: LabelConfig) -> bool:
+    """Whether the object creeps steadily (not accelerating) and cannot reach a threshold.
+
+    Soft contacts let a held object creep at a constant few mm/s; a slipping one accelerates.
+    """
+    (v, w), (v0, w0) = speeds, prev
+    steady = v <= 1.1 * v0 + 1e-4 and w <= 1.1 * w0 + 1e-2
+    return steady and (moved + v * remaining_s < SETTLE_MARGIN * cfg.max_translation
+                       and turned + w * remaining_s < SETTLE_MARGIN * cfg.max_rotation_deg)
 
 
 def _rotation_angle_deg(q1: tuple, q2: tuple) -> float:
@@ -214,7 +226,7 @@ class Labeller:
         pb.setGravity(*(cfg.acceleration * direction).tolist(), physicsClientId=c)
         max_t = max_r = 0.0
         p0, q0 = np.asarray(start[0]), start[1]
-        still = 0
+        prev_speeds = None
         for k in range(1, steps + 1):
             pb.stepSimulation(physicsClientId=c)
             if k % CHECK_EVERY and k != steps:
@@ -227,10 +239,11 @@ class Labeller:
             if max_t > cfg.max_translation or max_r > cfg.max_rotation_deg:
                 break
             lin, ang = pb.getBaseVelocity(self.body, physicsClientId=c)
-            resting = np.linalg.norm(lin) < REST_SPEED and np.linalg.norm(ang) < REST_SPIN
-            still = still + 1 if resting else 0
-            if still >= REST_CHECKS and k >= MIN_HOLD_STEPS:
+            speeds = (float(np.linalg.norm(lin)), float(np.degrees(np.linalg.norm(ang))))
+            if k >= MIN_HOLD_STEPS and prev_speeds is not None and _settled(
+                    speeds, prev_speeds, max_t, max_r, (steps - k) * DT, cfg):
                 break
+            prev_speeds = speeds
         pb.setGravity(0, 0, 0, physicsClientId=c)
         return max_t, max_r, not self._in_contact()
 

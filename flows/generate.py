@@ -1,0 +1,105 @@
+"""Flow: generate a dataset — check inputs, label chunks on a process pool, consolidate, track.
+
+Chunks run as Prefect tasks on a `ProcessPoolTaskRunner` (PyBullet holds the GIL), each retried
+on failure. A chunk that is already on disk and intact is reused, so a rerun of a killed run
+resumes where it stopped and a rerun of a finished one does no simulation at all.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from pathlib import Path
+
+import mlflow
+import pandas as pd
+from prefect import flow, get_run_logger, task
+from prefect.futures import as_completed
+from prefect.task_runners import ProcessPoolTaskRunner
+
+from gnp.config import Config
+from gnp.data import generate as gen
+from gnp.data import store
+from gnp.data.objects import ObjectSpec
+from gnp.tracking import flatten, start_run
+
+
+@task(retries=2, retry_delay_seconds=1, name="label-chunk",
+      task_run_name="chunk-{index:05d}")
+def label_chunk_task(cfg: Config, root: Path, index: int, chunk: tuple[ObjectSpec, ...]) -> dict:
+    return gen.run_chunk(cfg, root, index, chunk)
+
+
+def track_dataset(cfg: Config, root: Path, manifest: dict, tracking_uri: str | None) -> str:
+    """Log the dataset as an MLflow run (stage `dataset`); returns the run id."""
+    with start_run(cfg, "dataset", f"dataset-{manifest['dataset_hash']}", tracking_uri,
+                   tags={"gnp.dataset_hash": manifest["dataset_hash"],
+                         "gnp.dataset_path": str(root.resolve())}) as run:
+        mlflow.log_params(flatten(manifest["config"]))
+        metrics = {"objects": manifest["counts"]["objects"], "grasps": manifest["counts"]["grasps"],
+                   "stable_fraction": manifest["counts"]["stable_fraction"],
+                   "rejected": len(manifest["rejected"]), "wall_s": manifest["wall_s"]}
+        for key, split in manifest["splits"].items():
+            for name, value in split.items():
+                metrics[f"{key.replace('/', '.')}.{name}"] = value
+        if manifest["labels_per_s"]:
+            metrics["labels_per_s"] = manifest["labels_per_s"]
+        mlflow.log_metrics(metrics)
+        mlflow.log_artifact(str(root / store.MANIFEST))
+        objects = pd.read_parquet(root / store.OBJECTS)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # source-type and integer-schema hints
+            dataset = mlflow.data.from_pandas(objects, source=str(root.resolve()),
+                                              name=f"{cfg.name}-{manifest['dataset_hash']}")
+            mlflow.log_input(dataset, context="objects")
+        return run.info.run_id
+
+
+@flow(name="generate")
+def generate_flow(cfg: Config, out: Path | None = None, tracking_uri: str | None = None) -> Path:
+    """Generate (or reuse) the dataset of `cfg`; returns its folder."""
+    logger = get_run_logger()
+    root = Path(out) if out is not None else gen.default_out(cfg)
+    gen.check_inputs(cfg, root)
+    manifest = gen.finished(cfg, root)
+    if manifest is None:
+        chunks = gen.plan(cfg)
+        n_objects = sum(len(c) for c in chunks)
+        logger.info(f"{cfg.name}: {n_objects} objects in {len(chunks)} chunks -> {root}")
+        start = time.perf_counter()
+        futures = {label_chunk_task.submit(cfg, root, i, c): i for i, c in enumerate(chunks)}
+        summaries: dict[int, dict] = {}
+        done_objects = 0
+        for fut in as_completed(list(futures)):
+            s = fut.result()
+            summaries[futures[fut]] = s
+            done_objects += s["objects"] + len(s["rejected"])
+            rate = "reused" if s["reused"] else f"{s['labels'] / max(s['wall_s'], 1e-9):.1f} labels/s"
+            logger.info(f"chunks {len(summaries)}/{len(chunks)}, objects {done_objects}/{n_objects} ({rate})")
+        manifest = gen.finish(cfg, root, [summaries[i] for i in range(len(chunks))],
+                              time.perf_counter() - start)
+    else:
+        logger.info(f"{cfg.name}: dataset {manifest['dataset_hash']} already complete in {root}")
+    run_id = track_dataset(cfg, root, manifest, tracking_uri)
+    logger.info(_report(manifest, root, run_id))
+    return root
+
+
+def generate(cfg: Config, out: Path | None = None, workers: int | None = None,
+             tracking_uri: str | None = None) -> Path:
+    """Run the generate flow with `workers` processes (default: the config's)."""
+    runner = ProcessPoolTaskRunner(max_workers=workers or cfg.workers)
+    return generate_flow.with_options(task_runner=runner)(cfg, out, tracking_uri)
+
+
+def _report(manifest: dict, root: Path, run_id: str) -> str:
+    lines = [f"dataset {manifest['dataset_hash']} in {root}  (MLflow run {run_id})",
+             f"  {manifest['counts']['objects']} objects, {manifest['counts']['grasps']} grasps, "
+             f"stable {manifest['counts']['stable_fraction']:.1%}, wall {manifest['wall_s']:.1f} s"
+             + (f", {manifest['labels_per_s']:.1f} labels/s" if manifest["labels_per_s"] else "")]
+    for key, s in manifest["splits"].items():
+        lines.append(f"  {key:28s} {s['objects']:6d} objects {s['grasps']:8d} grasps "
+                     f"stable {s['stable_fraction']:.1%}")
+    for object_id, reason in manifest["rejected"].items():
+        lines.append(f"  rejected {object_id}: {reason}")
+    return "\n".join(lines)

@@ -1,0 +1,56 @@
+"""Process-wide defaults for Prefect and MLflow, set before either is imported.
+
+Prefect starts a temporary local server on first use and needs a writable home; MLflow's
+telemetry is off. Values already in the environment win.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+DEFAULTS = {
+    "PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS": "120",
+    "PREFECT_SERVER_ANALYTICS_ENABLED": "false",
+    "PREFECT_LOGGING_LOG_PRINTS": "true",
+    "MLFLOW_DISABLE_TELEMETRY": "true",
+    "GIT_PYTHON_REFRESH": "quiet",
+}
+
+
+def configure_environment(home: Path | None = None) -> None:
+    """Set the defaults above and a writable PREFECT_HOME (default `./.prefect`)."""
+    for key, value in DEFAULTS.items():
+        os.environ.setdefault(key, value)
+    os.environ.setdefault("PREFECT_HOME", str((home or Path.cwd() / ".prefect").resolve()))
+
+
+@contextmanager
+def prefect_server() -> Iterator[str | None]:
+    """Prefect's temporary local server, shared with worker processes.
+
+    Without `PREFECT_API_URL`, every process would start a temporary server of its own (one
+    per task-runner worker); starting one here and exporting its URL lets workers report to it.
+    Yields the API URL, or None when `PREFECT_API_URL` already names a server.
+    """
+    if os.environ.get("PREFECT_API_URL"):
+        yield None
+        return
+    from prefect.server.api.server import SubprocessASGIServer
+    from prefect.settings import PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS
+
+    server = SubprocessASGIServer()
+    server.start(timeout=PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS.value())
+    os.environ["PREFECT_API_URL"] = server.api_url
+    try:
+        yield server.api_url
+    finally:
+        from prefect.events.worker import EventsWorker
+        from prefect.logging.handlers import APILogWorker
+
+        APILogWorker.drain_all(timeout=5)
+        EventsWorker.drain_all(timeout=5)
+        del os.environ["PREFECT_API_URL"]
+        server.stop()

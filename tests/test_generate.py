@@ -1,0 +1,175 @@
+"""Dataset generation: layout, resume after a kill, reuse, clear errors, MLflow tracking."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import mlflow
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from gnp.config import Config, ConfigError, load_config
+from gnp.data import generate as gen
+from gnp.data import store
+from gnp.data.dataset import GraspDataset
+
+SPEC_OBJECT_COLUMNS = {"object_id", "geometry_id", "family", "mass", "friction",
+                       "com_x", "com_y", "com_z", "split"}
+SPEC_GRASP_COLUMNS = {"object_id", "grasp_id", "force", "label", "role",
+                      "p1_x", "p1_y", "p1_z", "p2_x", "p2_y", "p2_z"}
+
+TINY = {
+    "name": "tiny", "seed": 5, "objects_per_chunk": 2,
+    "families": [
+        {"name": "boxes", "train_geometries": 2, "test_geometries": 1, "dynamics_per_geometry": 2},
+        {"name": "shapenet_style", "train_geometries": 1, "test_geometries": 1,
+         "dynamics_per_geometry": 1, "shapes": ["cylinder", "box_union"]},
+    ],
+    "grasps": {"train_per_object": 4, "val_per_object": 2, "eval_per_object": 3, "pool_per_object": 3},
+    "features": {"global_points": 16, "local_points": 8},
+}
+
+
+def tiny() -> Config:
+    return Config.model_validate(TINY)
+
+
+def generate_in_process(cfg: Config, out: Path, workers: int = 1, uri: str | None = None) -> Path:
+    from flows.generate import generate
+
+    return generate(cfg, out=out, workers=workers, tracking_uri=uri)
+
+
+def read_all(root: Path) -> tuple[pd.DataFrame, pd.DataFrame, np.ndarray, np.ndarray]:
+    return (pd.read_parquet(root / store.OBJECTS), pd.read_parquet(root / store.GRASPS),
+            np.load(root / store.OBJECT_CLOUDS), np.load(root / store.LOCAL_CLOUDS))
+
+
+def assert_same_dataset(a: Path, b: Path) -> None:
+    oa, ga, ca, la = read_all(a)
+    ob, gb, cb, lb = read_all(b)
+    pd.testing.assert_frame_equal(oa, ob)
+    pd.testing.assert_frame_equal(ga, gb)
+    assert np.array_equal(ca, cb) and np.array_equal(la, lb)
+
+
+def test_library_steps_write_spec_layout(tmp_path):
+    cfg = tiny()
+    chunks = gen.plan(cfg)
+    summaries = [gen.run_chunk(cfg, tmp_path, i, c) for i, c in enumerate(chunks)]
+    manifest = gen.finish(cfg, tmp_path, summaries, wall_s=1.0)
+    objects, grasps, clouds, local = read_all(tmp_path)
+    assert SPEC_OBJECT_COLUMNS <= set(objects.columns)
+    assert SPEC_GRASP_COLUMNS <= set(grasps.columns)
+    assert set(objects["family"]) == {"boxes", "shapenet_style"}
+    assert set(grasps["role"]) == {"train", "val", "eval", "pool"}
+    assert not objects["object_id"].duplicated().any()
+    assert not grasps[["object_id", "grasp_id"]].duplicated().any()
+    assert clouds.shape == (len(objects), 16, 3) and local.shape == (len(grasps), 8, 3)
+    assert manifest["counts"]["objects"] == len(objects) == 2 * 3 + 2
+    assert manifest["dataset_hash"] == gen.dataset_hash(cfg)
+    per_object = grasps.groupby("object_id").size()
+    train_ids = objects.loc[objects["split"] == "train", "object_id"]
+    assert (per_object[train_ids] == 6).all()
+    # reusing finished chunks does no work and gives the same files
+    again = [gen.run_chunk(cfg, tmp_path, i, c) for i, c in enumerate(chunks)]
+    assert all(s["reused"] for s in again)
+    test = GraspDataset(tmp_path, "test", ("eval",))
+    item = test[0]
+    assert item["grasps"].shape == (3, 13) and item["local"].shape == (3, 8, 3)
+    assert item["object_cloud"].shape == (16, 3) and item["dynamics"].shape == (5,)
+
+
+def test_corrupt_chunk_is_rebuilt(tmp_path):
+    cfg = tiny()
+    chunk = gen.plan(cfg)[0]
+    gen.run_chunk(cfg, tmp_path, 0, chunk)
+    before = (store.chunk_dir(tmp_path, 0) / store.GRASPS).read_bytes()
+    (store.chunk_dir(tmp_path, 0) / store.LOCAL_CLOUDS).write_bytes(b"garbage")
+    assert store.read_done(tmp_path, 0) is None
+    assert gen.run_chunk(cfg, tmp_path, 0, chunk)["reused"] is False
+    assert (store.chunk_dir(tmp_path, 0) / store.GRASPS).read_bytes() == before
+
+
+def test_bad_config_values_name_the_field(tmp_path):
+    bad = dict(TINY, grasps={"force": [20, 5]})
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(bad))
+    with pytest.raises(ConfigError, match=r"bad.yaml.*\n.*grasps.*force.*lower bound"):
+        load_config(path)
+    path.write_text(yaml.safe_dump(dict(TINY, families=[{"name": "boxes", "train_geometries": -1,
+                                                         "test_geometries": 0}])))
+    with pytest.raises(ConfigError, match="families.0.train_geometries"):
+        load_config(path)
+    path.write_text(yaml.safe_dump(dict(TINY, colour="red")))
+    with pytest.raises(ConfigError, match="colour"):
+        load_config(path)
+
+
+def test_unwritable_output_fails_before_simulation(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    with pytest.raises(ConfigError, match="output folder .*file/data.*not writable"):
+        gen.check_inputs(tiny(), blocker / "data")
+
+
+def test_mesh_folder_with_nothing_usable_fails_at_once(tmp_path):
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    (meshes / "broken.obj").write_bytes(os.urandom(256))
+    cfg = Config.model_validate(dict(TINY, families=[
+        {"name": "meshes", "train_geometries": 1, "test_geometries": 0, "mesh_dir": str(meshes)}]))
+    with pytest.raises(ConfigError, match=r"mesh_dir .*meshes: 0 usable meshes, 1 needed.*broken.obj"):
+        gen.check_inputs(cfg, tmp_path / "out")
+
+
+def test_flow_tracks_dataset_and_reuses_it(prefect_harness, tmp_path, tracking_uri):
+    cfg = tiny()
+    root = generate_in_process(cfg, tmp_path / "ds", workers=2, uri=tracking_uri)
+    manifest = json.loads((root / store.MANIFEST).read_text())
+    assert manifest["chunks_reused"] == 0
+    single = generate_in_process(cfg, tmp_path / "ds1", workers=1, uri=tracking_uri)
+    assert_same_dataset(root, single)
+    start = time.perf_counter()
+    generate_in_process(cfg, root, uri=tracking_uri)
+    assert json.loads((root / store.MANIFEST).read_text()) == manifest
+    assert time.perf_counter() - start < 30
+    runs = mlflow.search_runs(experiment_names=["tiny"], filter_string="tags.`gnp.stage` = 'dataset'")
+    assert len(runs) == 3
+    run = mlflow.get_run(runs.iloc[0]["run_id"])
+    assert run.data.params["seed"] == "5"
+    assert run.data.metrics["objects"] == manifest["counts"]["objects"]
+    assert "train.boxes.stable_fraction" in run.data.metrics
+    artifacts = [a.path for a in mlflow.MlflowClient().list_artifacts(run.info.run_id)]
+    assert "manifest.json" in artifacts
+
+
+def test_killed_generation_resumes_to_identical_result(prefect_harness, tmp_path, tracking_uri):
+    cfg_path = tmp_path / "tiny.yaml"
+    cfg_path.write_text(yaml.safe_dump(TINY))
+    killed = tmp_path / "killed"
+    env = dict(os.environ, MLFLOW_TRACKING_URI=tracking_uri)
+    proc = subprocess.Popen([sys.executable, "-m", "gnp.cli", "generate", str(cfg_path),
+                             "--out", str(killed), "--workers", "1"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    deadline = time.time() + 240
+    while time.time() < deadline and store.read_done(killed, 0) is None:
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert store.read_done(killed, 0) is not None, "the run never finished a chunk"
+    assert not (killed / store.MANIFEST).exists(), "the run finished before it was killed"
+    generate_in_process(tiny(), killed, uri=tracking_uri)
+    manifest = json.loads((killed / store.MANIFEST).read_text())
+    assert manifest["chunks_reused"] >= 1
+    fresh = generate_in_process(tiny(), tmp_path / "fresh", uri=tracking_uri)
+    assert_same_dataset(killed, fresh)
