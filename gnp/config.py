@@ -15,6 +15,8 @@ from typing import Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from gnp.models.config import ModelConfig, TrainConfig
+
 Range = tuple[float, float]
 
 
@@ -23,7 +25,7 @@ class ConfigError(ValueError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 def _check_range(name: str, r: Range, low: float | None = None, high: float | None = None) -> None:
@@ -119,20 +121,55 @@ class FeatureConfig(_Strict):
     scale: float = Field(default=0.15, gt=0)
 
 
+class EvaluationConfig(_Strict):
+    """The adaptation experiments (SPEC §6–§7) and the sweep over methods."""
+
+    n_steps: int = Field(default=25, ge=1)
+    steps: tuple[int, ...] = tuple(range(26))
+    """Steps (adaptation grasps so far) at which beliefs are scored; a CPU config may thin them."""
+    pool_size: int = Field(default=20, ge=1)
+    max_objects: int | None = Field(default=None, ge=1)
+    """Evaluate only the first test objects (CPU configs); None = all."""
+    strategies: tuple[Literal["random", "ig"], ...] = ("random", "ig")
+    particle_counts: tuple[int, ...] = (10, 100, 1000, 10000)
+    pf_methods: tuple[Literal["sis", "ibis"], ...] = ("sis", "ibis")
+    planners: tuple[Literal["mc", "ml"], ...] = ("mc", "ml")
+    pf_sources: tuple[Literal["replay", "random", "ig"], ...] = ("replay", "ig")
+    """Where PF grasps come from: replaying the GNP's IG choices (as in the paper), or its own."""
+    demo: bool = True
+    """Also run the simulated robot demo of Fig. 10 (needs a Boxes-trained model)."""
+
+    @model_validator(mode="after")
+    def _steps(self) -> EvaluationConfig:
+        bad = [s for s in self.steps if not 0 <= s <= self.n_steps]
+        if bad:
+            raise ValueError(f"steps: {bad} outside 0..n_steps ({self.n_steps})")
+        if any(n < 1 for n in self.particle_counts):
+            raise ValueError("particle_counts: each must be at least 1")
+        return self
+
+
 RUNTIME_FIELDS = {"workers", "objects_per_chunk"}
 """Fields that change how work is run, never what it produces: left out of hashes."""
+
+
+DATA_FIELDS = {"seed", "families", "dynamics", "grasps", "label", "features"}
+"""The groups a dataset depends on."""
 
 
 class Config(_Strict):
     """An experiment: which objects, which grasps, how they are labelled and featurised."""
 
     name: str = Field(min_length=1)
-    seed: int = 0
+    seed: int = Field(default=0, ge=0)
     families: tuple[FamilyConfig, ...] = Field(min_length=1)
     dynamics: DynamicsConfig = DynamicsConfig()
     grasps: GraspConfig = GraspConfig()
     label: LabelConfig = LabelConfig()
     features: FeatureConfig = FeatureConfig()
+    model: ModelConfig = ModelConfig()
+    train: TrainConfig = TrainConfig()
+    evaluation: EvaluationConfig = EvaluationConfig()
     workers: int = Field(default=1, ge=1)
     objects_per_chunk: int = Field(default=10, ge=1)
 
@@ -143,11 +180,15 @@ class Config(_Strict):
             raise ValueError(f"families: each family may appear once, got {names}")
         return self
 
-    def hash(self, *, exclude: set[str] | None = None) -> str:
-        """Stable content hash of the config (fields in `exclude` left out)."""
-        data = self.model_dump(mode="json", exclude=exclude or RUNTIME_FIELDS)
+    def hash(self, *, include: set[str] | None = None) -> str:
+        """Stable content hash of the config (runtime fields left out; only `include` if given)."""
+        data = self.model_dump(mode="json", include=include, exclude=RUNTIME_FIELDS)
         blob = json.dumps(data, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+    def data_hash(self) -> str:
+        """Hash of the fields that decide the dataset (not its name, model or evaluation)."""
+        return self.hash(include=DATA_FIELDS)
 
     def family(self, name: str) -> FamilyConfig:
         for f in self.families:
@@ -170,9 +211,11 @@ def load_config(path: str | Path, **overrides: object) -> Config:
     if not path.is_file():
         raise ConfigError(f"{path}: config file not found")
     try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as e:
-        raise ConfigError(f"{path}: not valid YAML: {e}") from e
+        data = yaml.safe_load(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{path}: not UTF-8 text ({e.reason} at byte {e.start})") from None
+    except (yaml.YAMLError, ValueError, KeyError, AttributeError, TypeError, RecursionError) as e:
+        raise ConfigError(f"{path}: not valid YAML: {type(e).__name__}: {e}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
     data.update({k: v for k, v in overrides.items() if v is not None})

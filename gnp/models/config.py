@@ -2,18 +2,18 @@
 
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PositiveInt, model_validator
 
 GRASP_DIM = 13
 """Grasp vector: p1, p2, n1, n2 (object frame, lengths scaled) and the normalised force."""
 DYNAMICS_DIM = 5
 """Known dynamics for the observation model (CoM, mass, friction), normalised to about [-1, 1]."""
 
-Widths = tuple[int, ...]
+Widths = tuple[PositiveInt, ...]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class ModelConfig(_Strict):
@@ -41,9 +41,27 @@ class TrainConfig(_Strict):
     kl_warmup_steps: int = Field(default=0, ge=0)
     """Linear ramp of the KL weight from 0 over this many steps; 0 = off."""
     full_context: tuple[int, int] | None = None
-    """Range of the full-context size T drawn per batch (capped at the batch's); None = all."""
+    """Range of the full-context size T drawn per batch (capped at the batch's); None = all.
+
+    `GraspDataModule` draws T per batch (capped so that every object keeps `targets` grasps);
+    `gnp.models.training` then gives `GNPModule` full_context=None so that T is not drawn twice."""
     partial_context: tuple[int, int] | None = None
     """Range of the partial-context size t drawn per batch (capped at T); None = uniform 0..T."""
+    targets: int | None = Field(default=10, ge=1)
+    """Target grasps per object and batch (the BCE term), taken from the object's train grasps
+    outside the context; None = all of those."""
+    epochs: int = Field(default=100, ge=1)
+    batch_size: int = Field(default=16, ge=1)
+    """Objects per batch."""
+    patience: int | None = Field(default=None, ge=1)
+    """Stop after this many epochs without a better validation BCE; None = never."""
+    accelerator: str = "cpu"
+    """Any accelerator name Lightning accepts ("cpu", "gpu", "cuda", "mps", "auto")."""
+    devices: int | str = 1
+    num_workers: int = Field(default=0, ge=0)
+    """DataLoader worker processes."""
+    threads: int | None = Field(default=None, ge=1)
+    """`torch.set_num_threads` for training on a CPU; None = torch's default."""
 
     @model_validator(mode="after")
     def _ranges(self) -> TrainConfig:
@@ -51,4 +69,11 @@ class TrainConfig(_Strict):
             r = getattr(self, name)
             if r is not None and not 0 <= r[0] <= r[1]:
                 raise ValueError(f"{name}: need 0 <= low <= high, got {r}")
+        if self.full_context is None and self.targets is None:
+            raise ValueError("targets: None (all grasps outside the context) needs a full_context "
+                             "range, else no grasp is left as a target")
         return self
+
+
+RUNTIME_TRAIN_FIELDS = frozenset({"accelerator", "devices", "num_workers", "threads"})
+"""TrainConfig fields that change where and how fast training runs, not the model it gives."""

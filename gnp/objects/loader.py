@@ -51,7 +51,7 @@ def _read_mesh(path: Path, name: str) -> trimesh.Trimesh:
         loaded = trimesh.load(path, process=False)
     except Exception as e:  # trimesh raises many types for malformed files; the reason is kept
         kind = path.suffix.lstrip(".").upper()
-        raise GeometryError(f"{name}: cannot be read as {kind}: {e}") from e
+        raise GeometryError(f"{name}: cannot be read as {kind}: {e or type(e).__name__}") from e
     return _as_mesh(loaded, name)
 
 
@@ -152,19 +152,39 @@ def _urdf_references(urdf: Path) -> set[Path]:
     return refs
 
 
+def _centred(mesh: trimesh.Trimesh, name: str, max_dimension: float) -> trimesh.Trimesh:
+    """The mesh moved to the centre of its faces' bounding box, once its coordinates are checked.
+
+    Done before `_repair`: vertex merging rounds coordinates to integers, which silently breaks
+    on non-finite, huge (1e30) or far-off-origin coordinates.
+    """
+    if len(mesh.faces) == 0:
+        raise GeometryError(f"{name}: empty mesh (no triangles)")
+    if not np.all(np.isfinite(mesh.vertices)):
+        raise GeometryError(f"{name}: non-finite vertex coordinates")
+    points = mesh.vertices[mesh.faces.ravel()]
+    low, high = points.min(axis=0), points.max(axis=0)
+    largest = float(np.max(high - low))
+    if largest > max_dimension + 1e-9:
+        raise GeometryError(
+            f"{name}: too large (largest dimension {largest:.3f} m > {max_dimension} m)"
+        )
+    mesh.apply_translation(-(low + high) / 2)
+    return mesh
+
+
 def _repair(mesh: trimesh.Trimesh, name: str) -> trimesh.Trimesh:
     """Cheap repairs: merge vertices, drop degenerate and duplicate faces, fill small holes,
     make winding consistent and normals point outwards."""
-    if not np.all(np.isfinite(mesh.vertices)):
-        raise GeometryError(f"{name}: non-finite vertex coordinates")
     mesh = trimesh.Trimesh(vertices=mesh.vertices, faces=mesh.faces, process=True)
     mesh.update_faces(mesh.nondegenerate_faces())
+    if len(mesh.faces) == 0:
+        raise GeometryError(f"{name}: degenerate (every triangle has zero area)")
     mesh.update_faces(mesh.unique_faces())
     mesh.remove_unreferenced_vertices()
-    if len(mesh.faces) and not mesh.is_watertight:
+    if not mesh.is_watertight:
         trimesh.repair.fill_holes(mesh)
-    if len(mesh.faces):
-        trimesh.repair.fix_normals(mesh)
+    trimesh.repair.fix_normals(mesh)
     return mesh
 
 
@@ -175,17 +195,14 @@ def _load_one(
     grasp_check: Callable[[Geometry], str | None] | None,
 ) -> Geometry:
     name = path.name
+    if path.stat().st_size == 0:
+        raise GeometryError(f"{name}: empty file")
     mesh = _read_urdf(path) if path.suffix.lower() == ".urdf" else _read_mesh(path, name)
     if unit_scale is not None:
         mesh.apply_scale(unit_scale)
-    mesh = _repair(mesh, name)
+    mesh = _repair(_centred(mesh, name, max_dimension), name)
     check_geometry(mesh, name)
-    largest = float(np.max(mesh.extents))
-    if largest > max_dimension + 1e-9:
-        raise GeometryError(
-            f"{name}: too large (largest dimension {largest:.3f} m > {max_dimension} m)"
-        )
-    mesh.apply_translation(-mesh.bounds.mean(axis=0))
+    mesh.apply_translation(-mesh.bounds.mean(axis=0))  # repairs may drop extreme vertices
     geometry = Geometry(
         geometry_id=path.stem,
         family=FAMILY,

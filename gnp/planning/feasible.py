@@ -21,8 +21,15 @@ def most_feasible(belief: Belief, candidates: Tensor, forces: Tensor, limit: flo
     """Index of the candidate with the highest posterior predictive among those with force ≤ `limit`
     (Newtons), or None when no candidate is under the limit."""
     forces = check_forces(forces, check_grasps(candidates, "candidate pool"))
+    if not bool((forces <= limit).any()):
+        return None
+    return most_feasible_given(belief.predict(candidates), forces, limit)
+
+
+def most_feasible_given(p: Tensor, forces: Tensor, limit: float) -> int | None:
+    """`most_feasible` for predictions `p [n]` already made (one prediction, several limits)."""
+    p, forces = torch.as_tensor(p, dtype=torch.float64), torch.as_tensor(forces, dtype=torch.float64)
     allowed = forces <= limit
     if not bool(allowed.any()):
         return None
-    p = belief.predict(candidates).to(torch.float64)
     return int(torch.where(allowed, p, -torch.inf).argmax())

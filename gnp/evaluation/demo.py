@@ -1,0 +1,94 @@
+"""The robot demo of Fig. 10, in simulation: two weighted blocks, 5 N grasps only.
+
+For each block, antipodal collision-free grasps at 5 N are labelled by the simulator and split
+into an adaptation pool and a test pool. Success over 20 test trials — each trial a fresh set of
+`trial_pool` test candidates — is measured for the geometry-only baseline (a random antipodal
+grasp, what the paper's @0 column ran), for the GNP with no adaptation, and for the GNP after
+10 information-gain adaptation grasps (the paper's @10 column).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+import torch
+
+from gnp.acquisition import choose
+from gnp.config import Config, GraspConfig
+from gnp.data.features import dense_cloud, global_cloud, grasp_vectors, local_clouds
+from gnp.inference.amortized import AmortizedBelief
+from gnp.inference.models import GNPModel
+from gnp.models.gnp import GNP
+from gnp.objects import Dynamics, make_box
+from gnp.sim.grasps import sample_grasps
+from gnp.sim.labeller import Labeller
+
+
+@dataclass(frozen=True)
+class Block:
+    name: str
+    mass: float
+    sides_cm: tuple[float, float, float]
+    com_cm: tuple[float, float, float]
+    paper_at0: str
+    paper_at10: str
+
+
+BLOCKS = (
+    Block("block 1", 0.236, (6.0, 14.0, 5.5), (-0.2, 3.4, -0.1), "8/20", "18/20"),
+    Block("block 2", 0.196, (5.5, 9.0, 5.5), (-0.2, 1.9, -0.15), "15/20", "19/20"),
+)
+DEMO_FORCE = 5.0
+DEMO_FRICTION = 0.3
+"""The blocks' friction is not reported. The top of the training range: at 0.2 two 5 N fingers hold at most 2 N, less than the 2.4 N a 236 g block weighs under 10 m/s², so nothing could succeed."""
+
+
+def run_demo(cfg: Config, gnp: GNP, n_adapt: int = 10, n_trials: int = 20, n_pool: int = 200,
+             trial_pool: int = 20, seed: int = 0) -> pd.DataFrame:
+    """One row per block: success counts @0 (geometry only), GNP @0 and GNP @n_adapt."""
+    rows = []
+    grasp_cfg = GraspConfig(force=(DEMO_FORCE, DEMO_FORCE))
+    model = GNPModel(gnp)
+    for b, block in enumerate(BLOCKS):
+        rng = np.random.default_rng([seed, b])
+        geometry = make_box(block.name, np.asarray(block.sides_cm) / 100)
+        dynamics = Dynamics(block.mass, DEMO_FRICTION, np.asarray(block.com_cm) / 100)
+        with Labeller(cfg.label) as labeller:
+            labeller.load(geometry, dynamics)
+            grasps = sample_grasps(geometry, 2 * n_pool, rng, grasp_cfg, labeller.collides)
+            labels, _ = labeller.label(grasps)
+        cloud = torch.from_numpy(global_cloud(geometry, cfg.features, rng))
+        vectors = grasp_vectors(grasps, cfg.features, cfg.grasps.force)
+        local = local_clouds(dense_cloud(geometry, rng), grasps, cfg.features, rng)
+        with torch.no_grad():
+            x = gnp.embed(cloud[None], torch.from_numpy(vectors)[None], torch.from_numpy(local)[None])[0]
+        adapt_idx, test_idx = np.arange(n_pool), np.arange(n_pool, 2 * n_pool)
+        belief = AmortizedBelief(model, seed=seed)
+        trials = [rng.choice(test_idx, trial_pool, replace=False) for _ in range(n_trials)]
+
+        def success(chooser) -> int:
+            return int(sum(labels[t[chooser(t)]] for t in trials))
+
+        def model_choice(t: np.ndarray) -> int:
+            return int(belief.predict(x[t]).argmax())
+
+        baseline = success(lambda t: int(rng.integers(len(t))))
+        at0 = success(model_choice)
+        trng = torch.Generator().manual_seed(seed)
+        unused = list(adapt_idx)
+        for step in range(n_adapt):
+            pool = rng.choice(unused, size=min(trial_pool, len(unused)), replace=False)
+            i = int(pool[0]) if step == 0 else int(pool[choose("ig", belief, x[pool], trng)])
+            unused.remove(i)
+            belief.update(x[i : i + 1], torch.tensor([float(labels[i])]))
+        rows.append({
+            "block": block.name, "mass_g": round(block.mass * 1000), "dims_cm": "/".join(map(str, block.sides_cm)),
+            "com_cm": "/".join(map(str, block.com_cm)),
+            "stable_fraction_5N": float(labels.mean()),
+            "success_at0_geometry": f"{baseline}/{n_trials}", "success_at0_gnp": f"{at0}/{n_trials}",
+            f"success_at{n_adapt}_gnp": f"{success(model_choice)}/{n_trials}",
+            "paper_at0": block.paper_at0, "paper_at10": block.paper_at10,
+        })
+    return pd.DataFrame(rows)

@@ -1,0 +1,128 @@
+"""Evaluate one method (a sweep point) on a dataset's test objects, and aggregate per step.
+
+A method is GNP or particle filter (with its particle count and SIS/IBIS), an acquisition
+strategy, and for the PF whether it replays the GNP's acquired grasps (as in the paper) or
+chooses its own. Grasps are embedded once per object: the GNP belief takes grasp embeddings,
+the PF takes the observation model's decoder features, and both see the same objects, the same
+evaluation grasps and — through per-object seeds — the same candidate pools.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+import torch
+
+from gnp.data.dataset import GraspDataset
+from gnp.evaluation.adaptation import PLANNERS, ObjectGrasps, adapt
+from gnp.inference.amortized import AmortizedBelief
+from gnp.inference.models import GNPModel, ObservationLikelihood
+from gnp.inference.particle_filter import ParticleFilter
+from gnp.models.gnp import GNP, ObservationModel
+
+
+@dataclass(frozen=True)
+class Method:
+    """One evaluated configuration (SPEC §8 params: method, strategy, n_particles)."""
+
+    method: str
+    strategy: str
+    n_particles: int = 0
+    pf_method: str = "ibis"
+    replay: bool = False
+
+    def __post_init__(self) -> None:
+        if self.method not in ("gnp", "pf"):
+            raise ValueError(f"method must be 'gnp' or 'pf', got {self.method!r}")
+        if self.strategy not in ("random", "ig"):
+            raise ValueError(f"strategy must be 'random' or 'ig', got {self.strategy!r}")
+        if self.method == "pf" and self.n_particles < 1:
+            raise ValueError("a particle filter needs n_particles >= 1")
+
+    @property
+    def key(self) -> str:
+        if self.method == "gnp":
+            return f"gnp-{self.strategy}"
+        source = "replay" if self.replay else self.strategy
+        return f"pf-{self.pf_method}-{self.n_particles}-{source}"
+
+
+@dataclass(frozen=True)
+class TestSet:
+    """Test objects prepared for both kinds of belief."""
+
+    object_ids: list[str]
+    gnp: list[ObjectGrasps]
+    pf: list[ObjectGrasps]
+    prior_boxes: list[tuple[torch.Tensor, torch.Tensor]]
+
+
+@torch.no_grad()
+def prepare(root, gnp: GNP, observation: ObservationModel, max_objects: int | None = None,
+            families: tuple[str, ...] | None = None) -> TestSet:
+    """Embed every test object's evaluation grasps and candidate pool once, for both models."""
+    evals = GraspDataset(root, "test", ("eval",), families)
+    pools = GraspDataset(root, "test", ("pool",), families)
+    n = len(evals) if max_objects is None else min(max_objects, len(evals))
+    likelihood = ObservationLikelihood(observation)
+    gnp.eval()
+    out_gnp, out_pf, boxes, ids = [], [], [], []
+    for i in range(n):
+        e, p = evals[i], pools[i]
+        if e["object_id"] != p["object_id"]:
+            raise ValueError(f"evaluation and pool sets disagree at {e['object_id']} / {p['object_id']}")
+        ids.append(e["object_id"])
+        cloud = e["object_cloud"]
+        labels = (e["labels"].numpy().astype(bool), p["labels"].numpy().astype(bool))
+        forces = (e["forces"].numpy().astype(float), p["forces"].numpy().astype(float))
+        x = [gnp.embed(cloud[None], d["grasps"][None], d["local"][None])[0] for d in (e, p)]
+        h = [likelihood.features(cloud, d["grasps"], d["local"]) for d in (e, p)]
+        for store, inputs in ((out_gnp, x), (out_pf, h)):
+            store.append(ObjectGrasps(e["object_id"], inputs[0], labels[0], forces[0],
+                                      inputs[1], labels[1], forces[1]))
+        low = torch.cat([cloud.min(0).values, torch.tensor([-1.0, -1.0])])
+        high = torch.cat([cloud.max(0).values, torch.tensor([1.0, 1.0])])
+        boxes.append((low, high))
+    return TestSet(ids, out_gnp, out_pf, boxes)
+
+
+def run(method: Method, tests: TestSet, gnp: GNP, observation: ObservationModel, steps: set[int],
+        n_steps: int, pool_size: int, seed: int,
+        replays: dict[str, list[int]] | None = None) -> tuple[pd.DataFrame, dict[str, list[int]]]:
+    """Per-object, per-step records of one method, and the grasps each object acquired."""
+    rows, acquired = [], {}
+    likelihood = ObservationLikelihood(observation)
+    model = GNPModel(gnp)
+    for i, object_id in enumerate(tests.object_ids):
+        object_seed = int(np.random.SeedSequence([seed, i]).generate_state(1)[0])
+        if method.method == "gnp":
+            belief = AmortizedBelief(model, seed=object_seed)
+            obj = tests.gnp[i]
+        else:
+            low, high = tests.prior_boxes[i]
+            belief = ParticleFilter(likelihood, low, high, method.n_particles, method.pf_method,
+                                    seed=object_seed)
+            obj = tests.pf[i]
+        replay = replays[object_id] if method.replay and replays is not None else None
+        records, acquired[object_id] = adapt(belief, obj, method.strategy, n_steps, steps,
+                                             pool_size, object_seed, replay)
+        rows.extend({"object_id": object_id} | r for r in records)
+    return pd.DataFrame(rows), acquired
+
+
+def aggregate(per_object: pd.DataFrame, planner: str) -> pd.DataFrame:
+    """SPEC §8 step metrics of one planner: AP quartiles, success rates, min-force success/regret."""
+    if planner not in PLANNERS:
+        raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
+    g = per_object[per_object["scored"]].groupby("step")
+    out = pd.DataFrame({
+        "ap_median": g["ap"].median(), "ap_q25": g["ap"].quantile(0.25),
+        "ap_q75": g["ap"].quantile(0.75),
+        "success_f20": g["success_f20"].mean(), "success_f15": g["success_f15"].mean(),
+        "success_f10": g["success_f10"].mean(),
+        "minforce_success": g[f"minforce_success_{planner}"].mean(),
+        "minforce_regret": g[f"minforce_regret_{planner}"].mean(),
+    })
+    return out.reset_index()

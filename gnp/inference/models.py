@@ -1,0 +1,61 @@
+"""Trained networks seen through the belief protocols of `gnp.inference.belief`.
+
+`GNPModel` exposes a trained GNP as an `AmortizedModel` whose grasp inputs are the embedder's
+per-grasp embeddings; `ObservationLikelihood` exposes the particle-filter observation model as a
+`Likelihood` whose grasp inputs are the decoder's precomputed grasp features (embed once, then
+score any number of particles through the split first layer).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from gnp.models.gnp import GNP, ObservationModel
+
+
+class GNPModel:
+    """`AmortizedModel` view of a `GNP` (inputs: grasp embeddings `[..., n, Eg]`)."""
+
+    def __init__(self, gnp: GNP):
+        self.gnp = gnp.eval()
+        self.encoder, self.decoder = gnp.encoder, gnp.decoder
+
+    def point_features(self, x: Tensor, labels: Tensor) -> Tensor:
+        return self.encoder.point_features(x, labels)
+
+    def pool(self, features: Tensor) -> Tensor:
+        return self.encoder.pool(features)
+
+    def extend(self, pooled: Tensor, new_features: Tensor) -> Tensor:
+        return self.encoder.extend(pooled, new_features)
+
+    def head(self, pooled: Tensor) -> tuple[Tensor, Tensor]:
+        return self.encoder.head(pooled)
+
+    def prior(self, batch_shape: tuple[int, ...]) -> tuple[Tensor, Tensor]:
+        d = self.encoder.latent_dim
+        return torch.zeros(*batch_shape, d), torch.ones(*batch_shape, d)
+
+    def grasp_features(self, x: Tensor) -> Tensor:
+        return self.decoder.grasp_features(x)
+
+    def logits(self, h: Tensor, z: Tensor) -> Tensor:
+        return self.decoder.logits(h, z)
+
+
+class ObservationLikelihood:
+    """`Likelihood` of an `ObservationModel`: `(params [N, 5], h [n, H]) -> p(stable) [N, n]`."""
+
+    def __init__(self, model: ObservationModel):
+        self.model = model.eval()
+
+    @torch.no_grad()
+    def __call__(self, params: Tensor, grasps: Tensor) -> Tensor:
+        return self.model.decoder.logits(grasps, params.to(grasps.dtype)).sigmoid()
+
+    @torch.no_grad()
+    def features(self, object_cloud: Tensor, grasps: Tensor, local: Tensor) -> Tensor:
+        """Decoder grasp features `[n, H]` of one object's grasps (computed once per grasp)."""
+        emb = self.model.embed(object_cloud[None], grasps[None], local[None])[0]
+        return self.model.decoder.grasp_features(emb)

@@ -1,0 +1,394 @@
+"""Training the GNP (paper Eq. 1) and the particle-filter observation model, tracked in MLflow.
+
+`train` checks the dataset against the config, fits one Lightning module (best checkpoint by
+validation BCE kept, plus the last one to resume from), evaluates the best model on the held-out
+grasps and logs it to MLflow in the torch.export format, registered as `gnp-{family}-{kind}`.
+Each training is one MLflow run in the config's experiment, tagged `gnp.stage=train`; a resumed
+training continues its run when the parameters are the same.
+
+The evaluation reports pooled validation AP of the GNP's posterior predictive (mean over latent
+samples of q(z | first k train grasps)) for k in `EVAL_CONTEXTS`, the mean σ of q (posterior
+contraction), the same decoder at z = 0 (a latent-free reference) and the observation model
+given the true dynamics.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import shutil
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+from typing import Literal
+
+import lightning as L
+import mlflow
+import numpy as np
+import torch
+from lightning.pytorch.callbacks import Callback, EarlyStopping, ModelCheckpoint
+from lightning.pytorch.loggers import MLFlowLogger
+from mlflow.exceptions import MlflowException
+from mlflow.models import ModelSignature
+from mlflow.types import Schema, TensorSpec
+from sklearn.metrics import average_precision_score
+from torch import Tensor, nn
+
+from gnp.config import Config, ConfigError
+from gnp.models.components.decoder import Decoder
+from gnp.models.config import RUNTIME_TRAIN_FIELDS
+from gnp.models.datamodule import GraspDataModule, check_compatible
+from gnp.models.gnp import GNP, Batch, ObservationModel
+from gnp.models.modules import GNPModule, ObservationModule
+from gnp import tracking
+
+log = logging.getLogger(__name__)
+
+Kind = Literal["gnp", "observation"]
+KINDS: tuple[Kind, ...] = ("gnp", "observation")
+EVAL_CONTEXTS = (0, 1, 5, 10, 25, 50)
+EVAL_SAMPLES = 32
+"""Latent samples per object for the posterior predictive in the evaluation."""
+RESUMABLE_FIELDS = RUNTIME_TRAIN_FIELDS | {"epochs", "patience"}
+"""TrainConfig fields that may differ between a checkpoint and the training that resumes it."""
+DEFAULT_ROOT = Path("runs")
+RUN_ID_FILE = "mlflow_run_id"
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """Where a trained model is (checkpoint, MLflow run and registry) and its evaluation."""
+
+    kind: Kind
+    family: str
+    tracking_uri: str
+    experiment: str
+    run_id: str
+    model_uri: str
+    registered_name: str
+    version: str | None
+    best_checkpoint: Path
+    best_val_bce: float
+    epochs: int
+    """Epochs completed, counting those before a resume."""
+    evaluation: dict[str, float] = field(default_factory=dict)
+
+
+def registered_name(family: str, kind: Kind) -> str:
+    return f"gnp-{family}-{kind}"
+
+
+def train_key(cfg: Config, dataset_hash: str, family: str, kind: Kind) -> str:
+    """Identity of a training: dataset, family, kind, model and the non-resumable train fields."""
+    data = {"dataset": dataset_hash, "family": family, "kind": kind,
+            "model": cfg.model.model_dump(mode="json"),
+            "train": cfg.train.model_dump(mode="json", exclude=set(RESUMABLE_FIELDS))}
+    blob = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def default_out(cfg: Config, dataset_hash: str, family: str, kind: Kind) -> Path:
+    return DEFAULT_ROOT / f"{cfg.name}-{train_key(cfg, dataset_hash, family, kind)}" / kind
+
+
+def _one_latent(decoder: Decoder, grasp_emb: Tensor, z: Tensor) -> Tensor:
+    """Probabilities under one latent per object, `[B, n, Eg]`, `[B, d] -> [B, n]`.
+
+    The same as `decoder.logits(...).sigmoid()` for S = 1, without its shape-derived chunking,
+    which torch.export would freeze to the example's batch size.
+    """
+    hidden = decoder.grasp_features(grasp_emb) + decoder.latent_layer(z).unsqueeze(-2)
+    return decoder.rest(torch.relu(hidden)).squeeze(-1).sigmoid()
+
+
+class GNPPredictor(nn.Module):
+    """p(stable) of an object's target grasps given its labelled context, at the posterior mean.
+
+    `forward(object_cloud [B,P,3], context_grasps [B,n,13], context_local [B,n,L,3],
+    context_labels [B,n], target_grasps [B,M,13], target_local [B,M,L,3]) -> [B,M]`.
+    """
+
+    input_names = ("object_cloud", "context_grasps", "context_local", "context_labels",
+                   "target_grasps", "target_local")
+
+    def __init__(self, model: GNP):
+        super().__init__()
+        self.model = model
+
+    def forward(self, object_cloud: Tensor, context_grasps: Tensor, context_local: Tensor,
+                context_labels: Tensor, target_grasps: Tensor, target_local: Tensor) -> Tensor:
+        m = self.model
+        obj = m.embedder.embed_object(object_cloud)
+        mu, _ = m.posterior(m.embedder.embed_grasps(obj, context_grasps, context_local),
+                            context_labels)
+        return _one_latent(m.decoder, m.embedder.embed_grasps(obj, target_grasps, target_local), mu)
+
+
+class ObservationPredictor(nn.Module):
+    """p(stable) of target grasps under given normalised dynamics.
+
+    `forward(object_cloud [B,P,3], target_grasps [B,M,13], target_local [B,M,L,3],
+    dynamics [B,5]) -> [B,M]`.
+    """
+
+    input_names = ("object_cloud", "target_grasps", "target_local", "dynamics")
+
+    def __init__(self, model: ObservationModel):
+        super().__init__()
+        self.model = model
+
+    def forward(self, object_cloud: Tensor, target_grasps: Tensor, target_local: Tensor,
+                dynamics: Tensor) -> Tensor:
+        emb = self.model.embed(object_cloud, target_grasps, target_local)
+        return _one_latent(self.model.decoder, emb, dynamics)
+
+
+def _ap(labels: list[Tensor], probs: list[Tensor]) -> float:
+    y = torch.cat([t.flatten() for t in labels]).numpy()
+    if not y.any():
+        return float("nan")
+    return float(average_precision_score(y, torch.cat([p.flatten() for p in probs]).numpy()))
+
+
+@torch.no_grad()
+def evaluate_gnp(model: GNP, batches: Iterable[Batch], contexts: Sequence[int] = EVAL_CONTEXTS,
+                 samples: int = EVAL_SAMPLES, seed: int = 0) -> dict[str, float]:
+    """`ap_ctx_k`, `sigma_ctx_k` for each context size k all objects have, and `ap_z0`.
+
+    The context is the first k of an object's train grasps, the targets its val grasps.
+    """
+    model.eval()
+    g = torch.Generator().manual_seed(seed)
+    probs: dict[int, list[Tensor]] = {k: [] for k in contexts}
+    sigmas: dict[int, list[Tensor]] = {k: [] for k in contexts}
+    prior, labels = [], []
+    smallest = None
+    for batch in batches:
+        obj = model.embedder.embed_object(batch["object_cloud"])
+        ctx = model.embedder.embed_grasps(obj, batch["context_grasps"], batch["context_local"])
+        tgt = model.embedder.embed_grasps(obj, batch["target_grasps"], batch["target_local"])
+        h = model.decoder.grasp_features(tgt)
+        n = ctx.shape[1]
+        smallest = n if smallest is None else min(smallest, n)
+        for k in contexts:
+            if k > n:
+                continue
+            mu, sigma = model.posterior(ctx[:, :k], batch["context_labels"][:, :k])
+            eps = torch.randn(*mu.shape[:-1], samples, mu.shape[-1], generator=g)
+            z = mu.unsqueeze(-2) + sigma.unsqueeze(-2) * eps
+            probs[k].append(model.decoder.logits(h, z).sigmoid().mean(-2))
+            sigmas[k].append(sigma.mean(-1))
+        zero = torch.zeros(h.shape[0], 1, model.decoder.latent_dim)
+        prior.append(model.decoder.logits(h, zero).squeeze(-2).sigmoid())
+        labels.append(batch["target_labels"])
+    out = {}
+    for k in contexts:
+        if smallest is not None and k <= smallest:
+            out[f"ap_ctx_{k}"] = _ap(labels, probs[k])
+            out[f"sigma_ctx_{k}"] = float(torch.cat(sigmas[k]).mean())
+    out["ap_z0"] = _ap(labels, prior)
+    return out
+
+
+@torch.no_grad()
+def evaluate_observation(model: ObservationModel, batches: Iterable[Batch]) -> dict[str, float]:
+    """`ap_dynamics`: validation AP of the observation model given each object's true dynamics."""
+    model.eval()
+    predictor = ObservationPredictor(model)
+    probs, labels = [], []
+    for batch in batches:
+        probs.append(predictor(*(batch[k] for k in predictor.input_names)))
+        labels.append(batch["target_labels"])
+    return {"ap_dynamics": _ap(labels, probs)}
+
+
+def _family(cfg: Config, family: str | None) -> str:
+    names = [f.name for f in cfg.families]
+    if family is None:
+        if len(names) != 1:
+            raise ConfigError(f"config {cfg.name!r} has families {names}: name the one to train")
+        return names[0]
+    if family not in names:
+        raise ConfigError(f"config {cfg.name!r} has no family {family!r} (it has {names})")
+    return family
+
+
+def _module(kind: Kind, cfg: Config) -> L.LightningModule:
+    if kind == "gnp":
+        # The data module draws the full-context size T; the module must not draw it again.
+        return GNPModule(cfg.model, cfg.train.model_copy(update={"full_context": None}))
+    return ObservationModule(cfg.model, cfg.train)
+
+
+def _resume_point(module: L.LightningModule, ckpt_dir: Path) -> Path | None:
+    """The newest loadable checkpoint of `ckpt_dir`, checked against the module's config."""
+    found = sorted(ckpt_dir.glob("*.ckpt"), key=lambda p: (p.name != "last.ckpt", -p.stat().st_mtime))
+    for path in found:
+        try:
+            saved = torch.load(path, map_location="cpu", weights_only=False)["hyper_parameters"]
+        except Exception as e:  # a checkpoint cut short by a kill: try the next one
+            log.warning("%s: not loadable (%s), skipped", path, e)
+            continue
+        diffs = [f"{group}.{key}: {saved[group].get(key)} -> {value}"
+                 for group in ("model_config", "train_config")
+                 for key, value in module.hparams[group].items()
+                 if saved[group].get(key) != value
+                 and not (group == "train_config" and key in RESUMABLE_FIELDS)]
+        if diffs:
+            raise ConfigError(f"{path}: trained with another config ({'; '.join(diffs)}); "
+                              "train with resume=False or another out_dir")
+        return path
+    return None
+
+
+def _dataset_run(client: mlflow.MlflowClient, dataset_hash: str) -> str | None:
+    """The newest MLflow run of stage `dataset` tagged with this dataset hash, if any."""
+    ids = [e.experiment_id for e in client.search_experiments()]
+    runs = client.search_runs(
+        ids, f"tags.`gnp.stage` = 'dataset' and tags.`gnp.dataset_hash` = '{dataset_hash}'",
+        max_results=1, order_by=["attributes.start_time DESC"])
+    return runs[0].info.run_id if runs else None
+
+
+def _previous_run(client: mlflow.MlflowClient, out_dir: Path, params: dict[str, str]) -> str | None:
+    """The MLflow run of the interrupted training in `out_dir`, if it exists with these params."""
+    try:
+        run = client.get_run((out_dir / RUN_ID_FILE).read_text().strip())
+    except (OSError, MlflowException):
+        return None
+    logged = run.data.params
+    return run.info.run_id if all(logged.get(k, v) == v for k, v in params.items()) else None
+
+
+def _example(kind: Kind, batch: Batch) -> tuple[np.ndarray, ...]:
+    names = (GNPPredictor if kind == "gnp" else ObservationPredictor).input_names
+    return tuple(batch[name][:2].numpy() for name in names)
+
+
+def _signature(kind: Kind, example: tuple[np.ndarray, ...]) -> ModelSignature:
+    """Objects, points and grasps are variable dimensions; feature sizes (xyz, 13, 5) are not."""
+    names = (GNPPredictor if kind == "gnp" else ObservationPredictor).input_names
+    inputs = [TensorSpec(a.dtype, (-1,) * (a.ndim - 1)
+                         + ((-1,) if name.endswith("labels") else (a.shape[-1],)), name)
+              for name, a in zip(names, example, strict=True)]
+    return ModelSignature(Schema(inputs), Schema([TensorSpec(np.dtype(np.float32), (-1, -1))]))
+
+
+def _requirements() -> list[str]:
+    return [f"{name}=={metadata.version(name)}" for name in ("torch", "numpy", "mlflow")]
+
+
+def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
+          tracking_uri: str | None = None, out_dir: str | Path | None = None,
+          resume: bool = True, family: str | None = None,
+          callbacks: Sequence[Callback] = ()) -> TrainResult:
+    """Train one model of `kind` on a dataset folder; see the module docstring.
+
+    Fails before training, with the file and field named, when the dataset's features differ
+    from `cfg`'s, a column is missing, there are no training objects, or the checkpoint to
+    resume was trained with another config. `resume=False` starts over in `out_dir`.
+    """
+    if kind not in KINDS:
+        raise ConfigError(f"kind must be one of {KINDS}, got {kind!r}")
+    family = _family(cfg, family)
+    root = Path(dataset_root)
+    manifest = check_compatible(cfg, root)
+    data = GraspDataModule(root, cfg.train, family, seed=cfg.seed)
+    data.setup("fit")
+    out = Path(out_dir) if out_dir is not None else default_out(
+        cfg, manifest["dataset_hash"], family, kind)
+    ckpt_dir = out / "checkpoints"
+    if not resume and out.exists():
+        shutil.rmtree(ckpt_dir, ignore_errors=True)
+        (out / RUN_ID_FILE).unlink(missing_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
+    if cfg.train.threads is not None:
+        torch.set_num_threads(cfg.train.threads)
+    L.seed_everything(cfg.seed, workers=True, verbose=False)
+    module = _module(kind, cfg)
+    start = _resume_point(module, ckpt_dir) if resume else None
+
+    uri = tracking.tracking_uri(tracking_uri)
+    mlflow.set_tracking_uri(uri)
+    client = mlflow.MlflowClient(uri)
+    params = tracking.flatten(cfg.model_dump(mode="json"))
+    run_id = _previous_run(client, out, params) if start is not None else None
+    tags = {"gnp.stage": "train", "gnp.kind": kind, "gnp.family": family,
+            "gnp.config_hash": cfg.hash(), "gnp.dataset_hash": manifest["dataset_hash"],
+            "gnp.dataset_path": str(root.resolve()), "gnp.out_dir": str(out.resolve())}
+    if (dataset_run := _dataset_run(client, manifest["dataset_hash"])) is not None:
+        tags["gnp.dataset_run_id"] = dataset_run
+    logger = MLFlowLogger(experiment_name=cfg.name, run_name=f"train-{family}-{kind}",
+                          tracking_uri=uri, tags=tags, run_id=run_id)
+    if run_id is None:
+        logger.log_hyperparams(params)
+    (out / RUN_ID_FILE).write_text(logger.run_id)
+
+    best = ModelCheckpoint(dirpath=ckpt_dir, filename="best-{epoch:03d}", monitor="val/bce",
+                           mode="min", save_top_k=1, save_last=True)
+    stop = [] if cfg.train.patience is None else [
+        EarlyStopping(monitor="val/bce", mode="min", patience=cfg.train.patience)]
+    trainer = L.Trainer(
+        max_epochs=cfg.train.epochs, accelerator=cfg.train.accelerator,
+        devices=cfg.train.devices, logger=logger, callbacks=[best, *stop, *callbacks],
+        enable_progress_bar=False, enable_model_summary=False, num_sanity_val_steps=0,
+        log_every_n_steps=1, default_root_dir=out,
+    )
+    log.info("training %s/%s on %s -> %s%s", family, kind, root, out,
+             f" (resuming {start.name})" if start else "")
+    trainer.fit(module, datamodule=data, ckpt_path=start)
+
+    best_path = Path(best.best_model_path or best.last_model_path)
+    trained = type(module).load_from_checkpoint(best_path, map_location="cpu").model.eval()
+    batches = list(data.val_dataloader())
+    if kind == "gnp":
+        evaluation = evaluate_gnp(trained, batches, seed=cfg.seed)
+        predictor: nn.Module = GNPPredictor(trained)
+    else:
+        evaluation = evaluate_observation(trained, batches)
+        predictor = ObservationPredictor(trained)
+    example = _example(kind, batches[0])
+    name = registered_name(family, kind)
+    with mlflow.start_run(run_id=logger.run_id):
+        mlflow.log_metrics({f"eval/{k}": v for k, v in evaluation.items()})
+        mlflow.log_metric("best/val_bce", float(best.best_model_score or float("nan")))
+        mlflow.log_dict(evaluation, "evaluation.json")
+        info = mlflow.pytorch.log_model(
+            predictor.eval(), name=kind, input_example=example,
+            signature=_signature(kind, example), registered_model_name=name,
+            pip_requirements=_requirements(),
+        )
+    version = None if info.registered_model_version is None else str(info.registered_model_version)
+    return TrainResult(
+        kind=kind, family=family, tracking_uri=uri, experiment=cfg.name, run_id=logger.run_id,
+        model_uri=f"models:/{name}/{version}" if version else info.model_uri,
+        registered_name=name, version=version, best_checkpoint=best_path,
+        best_val_bce=float(best.best_model_score or float("nan")),
+        epochs=trainer.current_epoch, evaluation=evaluation,
+    )
+
+
+def summary(results: Sequence[TrainResult]) -> str:
+    """The validation AP table (GNP by context size, z = 0, observation model) and where runs are."""
+    lines = []
+    for family in dict.fromkeys(r.family for r in results):
+        by_kind = {r.kind: r for r in results if r.family == family}
+        lines.append(f"validation AP, family {family} (held-out grasps of the training objects)")
+        if (gnp := by_kind.get("gnp")) is not None:
+            sizes = [k for k in EVAL_CONTEXTS if f"ap_ctx_{k}" in gnp.evaluation]
+            lines.append("  context grasps     " + "".join(f"{k:>8d}" for k in sizes))
+            lines.append("  GNP AP             "
+                         + "".join(f"{gnp.evaluation[f'ap_ctx_{k}']:8.3f}" for k in sizes))
+            lines.append("  GNP mean sigma     "
+                         + "".join(f"{gnp.evaluation[f'sigma_ctx_{k}']:8.3f}" for k in sizes))
+            lines.append(f"  z = 0 ablation AP  {gnp.evaluation['ap_z0']:8.3f}")
+        if (obs := by_kind.get("observation")) is not None:
+            lines.append(f"  observation model AP (true dynamics) {obs.evaluation['ap_dynamics']:.3f}")
+    if results:
+        lines.append(f"MLflow {results[0].tracking_uri}, experiment {results[0].experiment!r}:")
+    for r in results:
+        lines.append(f"  {r.family}/{r.kind}: run {r.run_id}, model {r.model_uri}, "
+                     f"{r.epochs} epochs, best val BCE {r.best_val_bce:.4f} ({r.best_checkpoint})")
+    return "\n".join(lines)
