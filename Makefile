@@ -15,7 +15,7 @@ $(VENV)/.installed: pyproject.toml
 setup: $(VENV)/.installed
 
 run: setup
-	$(VENV)/bin/gnp generate $(CONFIG)
+	$(VENV)/bin/gnp pipeline $(CONFIG)
 
 test: setup
 	$(PY) -m pytest

@@ -18,3 +18,9 @@ features:
   local_points: 64
 workers: 2
 objects_per_chunk: 10
+evaluation:
+  n_steps: 25
+  steps: [0, 1, 2, 5, 10, 15, 20, 25]
+  max_objects: 30
+  particle_counts: [10, 100, 1000, 10000]
+  pf_sources: [replay]

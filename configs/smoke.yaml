@@ -20,3 +20,18 @@ features:
   global_points: 64
   local_points: 16
 workers: 2
+evaluation:
+  n_steps: 5
+  steps: [0, 1, 2, 5]
+  pool_size: 5
+  particle_counts: [10, 100]
+  pf_sources: [replay]
+model:
+  global_widths: [32, 64]
+  local_widths: [32, 64]
+  encoder_widths: [64, 64]
+  decoder_widths: [64, 32]
+train:
+  epochs: 3
+  batch_size: 4
+  targets: 4

@@ -52,9 +52,10 @@ def evaluate_point(cfg: Config, dataset_root: Path, sweep_root: Path, family: st
     return method.key
 
 
-def sweep_id(cfg: Config, models: Path) -> str:
-    """Identity of a sweep: the config and the exact model weights."""
-    return hashlib.sha256(f"{cfg.hash()}:{sha256(models)}".encode()).hexdigest()[:16]
+def sweep_id(cfg: Config, models: dict[str, Path]) -> str:
+    """Identity of a sweep: the config and the exact model weights of every family."""
+    weights = ",".join(f"{fam}={sha256(Path(path))}" for fam, path in sorted(models.items()))
+    return hashlib.sha256(f"{cfg.hash()}:{weights}".encode()).hexdigest()[:16]
 
 
 def _parent_run(client: mlflow.MlflowClient, experiment_id: str, cfg: Config, sid: str) -> str:
@@ -93,9 +94,13 @@ def _log_point(client: mlflow.MlflowClient, experiment_id: str, parent: str, cfg
 
 
 @flow(name="sweep")
-def sweep_flow(cfg: Config, dataset_root: Path, models: Path, out: Path | None = None,
+def sweep_flow(cfg: Config, dataset_root: Path, models: dict[str, Path], out: Path | None = None,
                tracking_uri: str | None = None) -> dict:
-    """Run (or resume) every sweep point, log the runs, write figures 4–9 and the Fig. 10 table."""
+    """Run (or resume) every sweep point, log the runs, write figures 4–9 and the Fig. 10 table.
+
+    `models` maps each family to its trained bundle (`gnp.models.bundle`): as in the paper, each
+    family is evaluated with the models trained on it.
+    """
     logger = get_run_logger()
     sid = sweep_id(cfg, models)
     sweep_root = Path(out) if out is not None else Path("runs") / f"{cfg.name}-sweep-{sid}"
@@ -103,7 +108,10 @@ def sweep_flow(cfg: Config, dataset_root: Path, models: Path, out: Path | None =
     families = [f.name for f in cfg.families]
     todo = [(fam, m) for fam in families for m in points(cfg)]
     logger.info(f"sweep {sid}: {len(todo)} points ({sum(store.done(f, m) for f, m in todo)} already done) -> {sweep_root}")
-    sources = {fam: evaluate_point.submit(cfg, dataset_root, sweep_root, fam, REPLAY_SOURCE, models)
+    missing = [fam for fam in families if fam not in models]
+    if missing:
+        raise ValueError(f"sweep: no trained models for families {missing}")
+    sources = {fam: evaluate_point.submit(cfg, dataset_root, sweep_root, fam, REPLAY_SOURCE, models[fam])
                for fam in families if REPLAY_SOURCE in points(cfg)}
     futures = []
     for fam, method in todo:
@@ -111,7 +119,7 @@ def sweep_flow(cfg: Config, dataset_root: Path, models: Path, out: Path | None =
             futures.append(sources[fam])
             continue
         dep = sources.get(fam) if method.replay else None
-        futures.append(evaluate_point.submit(cfg, dataset_root, sweep_root, fam, method, models, dep))
+        futures.append(evaluate_point.submit(cfg, dataset_root, sweep_root, fam, method, models[fam], dep))
     finished = 0
     for fut in futures:
         key = fut.result()
@@ -142,7 +150,7 @@ def sweep_flow(cfg: Config, dataset_root: Path, models: Path, out: Path | None =
         client.log_artifact(parent, str(tmp / "timings.csv"))
         demo = None
         if ev.demo and "boxes" in families:
-            gnp, _ = load_bundle(models)
+            gnp, _ = load_bundle(models["boxes"])
             demo = run_demo(cfg, gnp, seed=cfg.seed)
             demo.to_csv(tmp / "fig10_demo.csv", index=False)
             demo.to_csv(sweep_root / "fig10_demo.csv", index=False)
@@ -155,7 +163,7 @@ def sweep_flow(cfg: Config, dataset_root: Path, models: Path, out: Path | None =
             "demo": None if demo is None else demo.to_dict("records")}
 
 
-def sweep(cfg: Config, dataset_root: Path, models: Path, out: Path | None = None,
+def sweep(cfg: Config, dataset_root: Path, models: dict[str, Path], out: Path | None = None,
           workers: int | None = None, tracking_uri: str | None = None) -> dict:
     """Run the sweep flow with `workers` processes (default: the config's)."""
     runner_ = ProcessPoolTaskRunner(max_workers=workers or cfg.workers)

@@ -18,6 +18,14 @@ def _bench(args: argparse.Namespace) -> int:
 
         result = sim.run(n_grasps=args.grasps, families=tuple(args.families), seed=args.seed,
                          workers=args.workers)
+    elif args.what == "generate":
+        from gnp.bench import generate
+
+        result = generate.run(args.config or Path("configs/boxes.yaml"), geometries=args.geometries)
+    elif args.what == "train":
+        from gnp.bench import train
+
+        result = train.run(seed=args.seed)
     else:
         raise SystemExit(f"gnp bench: unknown benchmark {args.what!r}")
     print(json.dumps(result, indent=None if args.json else 2))
@@ -33,12 +41,73 @@ def _generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(args: argparse.Namespace) -> int:
+    from flows.generate import generate
+    from flows.train import train
+    from gnp.models.training import summary
+
+    cfg = load_config(args.config)
+    with prefect_server():
+        root = args.dataset or generate(cfg, tracking_uri=args.tracking_uri)
+        results = train(cfg, root, tracking_uri=args.tracking_uri)
+    print(summary(results))
+    return 0
+
+
+def _models_arg(values: list[str] | None) -> dict[str, Path] | None:
+    if not values:
+        return None
+    pairs = [v.split("=", 1) for v in values]
+    bad = [v for v, p in zip(values, pairs, strict=True) if len(p) != 2]
+    if bad:
+        raise ConfigError(f"--models: expected FAMILY=PATH, got {bad}")
+    return {fam: Path(path) for fam, path in pairs}
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    """`gnp sweep` and `gnp evaluate` (the GNP points only): dataset and models reused or made."""
+    from flows.generate import generate
+    from flows.pipeline import bundles
+    from flows.sweep import sweep
+    from flows.train import train
+
+    cfg = load_config(args.config)
+    if args.command == "evaluate":
+        cfg = cfg.model_copy(update={"evaluation": cfg.evaluation.model_copy(
+            update={"particle_counts": (), "demo": False})})
+    with prefect_server():
+        root = args.dataset or generate(cfg, tracking_uri=args.tracking_uri)
+        models = _models_arg(args.models) or bundles(train(cfg, root, tracking_uri=args.tracking_uri))
+        result = sweep(cfg, root, models, tracking_uri=args.tracking_uri)
+    print(f"sweep results in {result['sweep_root']} (figures in {result['sweep_root']}/figures), "
+          f"MLflow parent run {result['parent_run_id']}")
+    return 0
+
+
+def _pipeline(args: argparse.Namespace) -> int:
+    from flows.pipeline import pipeline
+
+    cfg = load_config(args.config)
+    with prefect_server():
+        report = pipeline(cfg, tracking_uri=args.tracking_uri, workers=args.workers)
+    print(f"\ngnp pipeline {cfg.name}: done")
+    print(f"  dataset  {report['dataset']}")
+    for family, path in report["models"].items():
+        print(f"  models   {family}: {path}")
+    print(f"  sweep    {report['sweep']}  (figures: {report['sweep']}/figures)")
+    print(f"  MLflow   experiment {report['experiment']!r} in {report['tracking_uri']}")
+    print(f"  browse   .venv/bin/mlflow ui --backend-store-uri {report['tracking_uri']}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="gnp", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
     bench = sub.add_parser("bench", help="benchmarks, printed as JSON")
-    bench.add_argument("what", choices=["sim"])
+    bench.add_argument("what", choices=["sim", "generate", "train"])
+    bench.add_argument("--config", type=Path, default=None, help="config (bench generate)")
+    bench.add_argument("--geometries", type=int, default=24, help="geometries (bench generate)")
     bench.add_argument("--json", action="store_true", help="one line of JSON")
     bench.add_argument("--grasps", type=int, default=500, help="grasps per family")
     bench.add_argument("--families", nargs="+", default=["boxes", "shapenet_style"])
@@ -52,6 +121,29 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--workers", type=int, default=None, help="processes (default: the config's)")
     gen.add_argument("--tracking-uri", default=None, help="MLflow store (default sqlite:///mlflow.db)")
     gen.set_defaults(func=_generate)
+
+    train = sub.add_parser("train", help="train (or resume) the GNP and the observation model")
+    train.add_argument("config", type=Path)
+    train.add_argument("--dataset", type=Path, default=None,
+                       help="dataset folder (default: generate or reuse the config's)")
+    train.add_argument("--tracking-uri", default=None, help="MLflow store (default sqlite:///mlflow.db)")
+    train.set_defaults(func=_train)
+
+    for name, help_ in (("sweep", "every sweep point of a config, figures and the Fig. 10 table"),
+                        ("evaluate", "the GNP adaptation experiments of a config (no particle filters)")):
+        cmd = sub.add_parser(name, help=help_)
+        cmd.add_argument("config", type=Path)
+        cmd.add_argument("--dataset", type=Path, default=None, help="dataset folder (default: the config's)")
+        cmd.add_argument("--models", nargs="+", default=None, metavar="FAMILY=PATH",
+                         help="model bundles per family (default: train or reuse the config's)")
+        cmd.add_argument("--tracking-uri", default=None, help="MLflow store (default sqlite:///mlflow.db)")
+        cmd.set_defaults(func=_sweep)
+
+    pipe = sub.add_parser("pipeline", help="generate, train, sweep and plot (the main job)")
+    pipe.add_argument("config", type=Path, nargs="?", default=Path("configs/smoke.yaml"))
+    pipe.add_argument("--workers", type=int, default=None, help="processes (default: the config's)")
+    pipe.add_argument("--tracking-uri", default=None, help="MLflow store (default sqlite:///mlflow.db)")
+    pipe.set_defaults(func=_pipeline)
     return parser
 
 

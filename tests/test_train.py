@@ -1,0 +1,214 @@
+"""Training the GNP and the observation model: MLflow tracking, registry reload, posterior
+contraction, resume after an interruption, input checks, the flow and CLI, the benchmark."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import lightning as L
+import mlflow
+import pandas as pd
+import pytest
+import torch
+import yaml
+
+from gnp.config import Config, ConfigError
+from gnp.data import generate as gen
+from gnp.data import store
+from gnp.models.datamodule import ContextSplit, GraspDataModule
+from gnp.models.config import ModelConfig, TrainConfig
+from gnp.models.modules import GNPModule
+from gnp.models.training import EVAL_CONTEXTS, GNPPredictor, TrainResult, summary, train
+
+SMALL_MODEL = {"global_widths": [16, 32], "local_widths": [16, 32], "encoder_widths": [32, 32],
+               "encoder_head_widths": [32], "decoder_widths": [32, 32]}
+TINY = {
+    "name": "tiny-train", "seed": 3, "objects_per_chunk": 4,
+    "families": [{"name": "boxes", "train_geometries": 4, "test_geometries": 0,
+                  "dynamics_per_geometry": 2}],
+    "grasps": {"train_per_object": 50, "val_per_object": 10, "eval_per_object": 0,
+               "pool_per_object": 0},
+    "features": {"global_points": 32, "local_points": 16},
+    "model": SMALL_MODEL,
+    "train": {"epochs": 30, "batch_size": 2, "lr": 3e-3},
+}
+PER_EPOCH = ("train/loss", "train/bce", "train/kl", "val/bce", "val/accuracy", "val/ap")
+
+
+def tiny(**train: object) -> Config:
+    return Config.model_validate({**TINY, "train": {**TINY["train"], **train}})
+
+
+@pytest.fixture(scope="module")
+def uri(tmp_path_factory: pytest.TempPathFactory) -> str:
+    """One MLflow store for the module (creating a SQLite store takes seconds)."""
+    return f"sqlite:///{tmp_path_factory.mktemp('mlflow') / 'mlflow.db'}"
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory: pytest.TempPathFactory, uri: str) -> tuple[Path, str]:
+    """8 training objects × (50 train + 10 val) grasps, tracked as a dataset run."""
+    from flows.generate import track_dataset
+
+    cfg, root = tiny(), tmp_path_factory.mktemp("dataset")
+    summaries = [gen.run_chunk(cfg, root, i, c) for i, c in enumerate(gen.plan(cfg))]
+    manifest = gen.finish(cfg, root, summaries, wall_s=1.0)
+    return root, track_dataset(cfg, root, manifest, uri)
+
+
+@pytest.fixture(scope="module")
+def trained(dataset: tuple[Path, str], uri: str, tmp_path_factory: pytest.TempPathFactory
+            ) -> TrainResult:
+    return train(tiny(), dataset[0], "gnp", tracking_uri=uri,
+                 out_dir=tmp_path_factory.mktemp("gnp"))
+
+
+def test_context_split_sizes() -> None:
+    split = ContextSplit(TrainConfig(full_context=(20, 45), targets=None), seed=0)
+    for _ in range(20):
+        size, n_targets = split.sizes(50)
+        assert 20 <= size <= 45 and size + n_targets == 50
+    assert ContextSplit(TrainConfig(), seed=0).sizes(50) == (40, 10)
+    assert ContextSplit(TrainConfig(full_context=(30, 50)), seed=0).sizes(35) == (25, 10)
+    with pytest.raises(ValueError, match="targets"):
+        TrainConfig(targets=None)
+
+
+def test_batches_have_the_module_layout(dataset: tuple[Path, str]) -> None:
+    data = GraspDataModule(dataset[0], TrainConfig(batch_size=3, full_context=(5, 8)))
+    data.setup()
+    batch = next(iter(data.train_dataloader()))
+    n = batch["context_grasps"].shape[1]
+    assert 5 <= n <= 8 and batch["target_grasps"].shape[:2] == (3, 10)
+    assert batch["context_local"].shape == (3, n, 16, 3) and batch["dynamics"].shape == (3, 5)
+    val = next(iter(data.val_dataloader()))
+    assert val["context_labels"].shape == (3, 50) and val["target_labels"].shape == (3, 10)
+
+
+def test_training_is_tracked_per_epoch(trained: TrainResult, dataset: tuple[Path, str],
+                                       uri: str) -> None:
+    client = mlflow.MlflowClient(uri)
+    run = client.get_run(trained.run_id)
+    tags = run.data.tags
+    assert tags["gnp.stage"] == "train" and tags["gnp.kind"] == "gnp"
+    assert tags["gnp.family"] == "boxes" and tags["gnp.dataset_run_id"] == dataset[1]
+    assert client.get_experiment(run.info.experiment_id).name == "tiny-train"
+    assert run.data.params["train.epochs"] == "30" and run.data.params["model.latent_dim"] == "5"
+    for name in PER_EPOCH:
+        assert len(client.get_metric_history(trained.run_id, name)) == 30, name
+    assert {f"eval/ap_ctx_{k}" for k in EVAL_CONTEXTS} | {"eval/ap_z0"} <= run.data.metrics.keys()
+    assert trained.epochs == 30 and trained.best_checkpoint.is_file()
+
+
+def test_registered_model_reloads_with_identical_predictions(
+        trained: TrainResult, dataset: tuple[Path, str], uri: str) -> None:
+    mlflow.set_tracking_uri(uri)
+    assert trained.model_uri == f"models:/gnp-boxes-gnp/{trained.version}"
+    reloaded = mlflow.pytorch.load_model(trained.model_uri)
+    module = GNPModule.load_from_checkpoint(trained.best_checkpoint, map_location="cpu")
+    original = GNPPredictor(module.model.eval())
+    data = GraspDataModule(dataset[0], TrainConfig(batch_size=3))
+    data.setup()
+    batch = next(iter(data.val_dataloader()))
+    with torch.no_grad():
+        for n_objects, n_context in ((3, 50), (1, 7), (2, 1)):
+            args = [batch[k][:n_objects] for k in GNPPredictor.input_names]
+            args[1:4] = [a[:, :n_context] for a in args[1:4]]
+            assert torch.equal(reloaded(*args), original(*args))
+
+
+def test_posterior_contracts_with_context(trained: TrainResult) -> None:
+    sigmas = [trained.evaluation[f"sigma_ctx_{k}"] for k in EVAL_CONTEXTS]
+    assert sigmas[0] == 1.0
+    assert all(a > b for a, b in zip(sigmas, sigmas[1:], strict=False)), sigmas
+
+
+class Interrupt(L.Callback):
+    def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        if trainer.current_epoch == 1:
+            raise RuntimeError("simulated interruption")
+
+
+def test_training_resumes_from_last_checkpoint(dataset: tuple[Path, str], uri: str,
+                                               tmp_path: Path) -> None:
+    cfg = tiny(epochs=3)
+    with pytest.raises(RuntimeError, match="simulated interruption"):
+        train(cfg, dataset[0], "gnp", tracking_uri=uri, out_dir=tmp_path, callbacks=[Interrupt()])
+    last = tmp_path / "checkpoints" / "last.ckpt"
+    saved_epoch = torch.load(last, map_location="cpu", weights_only=False)["epoch"]
+    run_id = (tmp_path / "mlflow_run_id").read_text()
+    result = train(cfg, dataset[0], "gnp", tracking_uri=uri, out_dir=tmp_path)
+    assert result.run_id == run_id and result.epochs == 3
+    history = mlflow.MlflowClient(uri).get_metric_history(run_id, "train/loss")
+    steps = [m.step for m in history]
+    assert len(history) == 3 and steps == sorted(set(steps)), (saved_epoch, steps)
+    with pytest.raises(ConfigError, match="last.ckpt: trained with another config.*lr"):
+        train(tiny(epochs=3, lr=1e-2), dataset[0], "gnp", tracking_uri=uri, out_dir=tmp_path)
+
+
+def _copy(root: Path, to: Path) -> Path:
+    shutil.copytree(root, to, ignore=shutil.ignore_patterns("chunks"))
+    return to
+
+
+def test_bad_inputs_fail_before_training(dataset: tuple[Path, str], uri: str,
+                                         tmp_path: Path) -> None:
+    root = dataset[0]
+    other = Config.model_validate({**TINY, "name": "mismatch",
+                                   "features": {"global_points": 64, "local_points": 16}})
+    with pytest.raises(store.DatasetError,
+                       match=r"manifest.json: .*features.global_points = 32 in the dataset, 64"):
+        train(other, root, tracking_uri=uri, out_dir=tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+    assert mlflow.MlflowClient(uri).get_experiment_by_name("mismatch") is None
+
+    missing = _copy(root, tmp_path / "missing")
+    grasps = pd.read_parquet(missing / store.GRASPS)
+    grasps.drop(columns=["label"]).to_parquet(missing / store.GRASPS)
+    with pytest.raises(store.DatasetError, match=r"grasps.parquet: missing columns \['label'\]"):
+        train(tiny(), missing, tracking_uri=uri, out_dir=tmp_path / "out")
+
+    no_train = _copy(root, tmp_path / "no-train")
+    objects = pd.read_parquet(no_train / store.OBJECTS)
+    objects.assign(split="test").to_parquet(no_train / store.OBJECTS)
+    with pytest.raises(store.DatasetError, match="no training objects"):
+        train(tiny(), no_train, tracking_uri=uri, out_dir=tmp_path / "out")
+
+    with pytest.raises(ConfigError, match="no family 'shapenet_style'"):
+        train(tiny(), root, tracking_uri=uri, family="shapenet_style")
+    assert not (tmp_path / "out").exists()
+
+
+def test_cli_trains_both_models_with_the_flow(prefect_harness, dataset: tuple[Path, str],
+                                              uri: str, tmp_path: Path, monkeypatch, capsys
+                                              ) -> None:
+    from gnp.cli import main
+
+    monkeypatch.chdir(tmp_path)  # default checkpoint folder: ./runs
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump({**TINY, "train": {**TINY["train"], "epochs": 2}}))
+    assert main(["train", str(path), "--dataset", str(dataset[0]), "--tracking-uri", uri]) == 0
+    out = capsys.readouterr().out
+    assert "GNP AP" in out and "GNP mean sigma" in out and "z = 0 ablation AP" in out
+    assert "observation model AP (true dynamics)" in out and "models:/gnp-boxes-observation/" in out
+    assert len(list((tmp_path / "runs").glob("tiny-train-*/*/checkpoints/last.ckpt"))) == 2
+    runs = mlflow.search_runs(experiment_names=["tiny-train"],
+                              filter_string="tags.`gnp.kind` = 'observation'")
+    assert len(runs) == 1 and runs.iloc[0]["metrics.eval/ap_dynamics"] > 0
+
+
+def test_summary_lists_every_model(trained: TrainResult) -> None:
+    text = summary([trained])
+    assert "context grasps" in text and trained.run_id in text and "z = 0" in text
+
+
+def test_bench_train_reports_throughput_and_latency() -> None:
+    from gnp.bench import train as bench
+
+    config = ModelConfig(**SMALL_MODEL)
+    result = bench.run(config=config, objects=2, context=4, targets=2, points=16, local_points=8,
+                       samples=100, candidates=20, repeats=2)
+    cpu = result["cpu"]
+    assert cpu["train_step"]["grasps_per_s"] > 0
+    assert cpu["encoder_pass"]["wall_ms_mean"] > 0 and cpu["decoder_scoring"]["n"] == 2
