@@ -151,7 +151,7 @@ def sweep_flow(cfg: Config, dataset_root: Path, models: dict[str, Path], out: Pa
         demo = None
         if ev.demo and "boxes" in families:
             gnp, _ = load_bundle(models["boxes"])
-            demo = run_demo(cfg, gnp, seed=cfg.seed)
+            demo = run_demo(cfg, gnp, n_pool=ev.demo_pool, seed=cfg.seed)
             demo.to_csv(tmp / "fig10_demo.csv", index=False)
             demo.to_csv(sweep_root / "fig10_demo.csv", index=False)
             client.log_artifact(parent, str(tmp / "fig10_demo.csv"))

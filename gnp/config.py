@@ -138,6 +138,8 @@ class EvaluationConfig(_Strict):
     """Where PF grasps come from: replaying the GNP's IG choices (as in the paper), or its own."""
     demo: bool = True
     """Also run the simulated robot demo of Fig. 10 (needs a Boxes-trained model)."""
+    demo_pool: int = Field(default=200, ge=20)
+    """Labelled 5 N candidates per demo block for adaptation, and as many for the test trials."""
 
     @model_validator(mode="after")
     def _steps(self) -> EvaluationConfig:

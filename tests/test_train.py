@@ -192,7 +192,7 @@ def test_cli_trains_both_models_with_the_flow(prefect_harness, dataset: tuple[Pa
     out = capsys.readouterr().out
     assert "GNP AP" in out and "GNP mean sigma" in out and "z = 0 ablation AP" in out
     assert "observation model AP (true dynamics)" in out and "models:/gnp-boxes-observation/" in out
-    assert len(list((tmp_path / "runs").glob("tiny-train-*/*/checkpoints/last.ckpt"))) == 2
+    assert len(list((tmp_path / "runs").glob("tiny-train-*/boxes-*/checkpoints/last.ckpt"))) == 2
     runs = mlflow.search_runs(experiment_names=["tiny-train"],
                               filter_string="tags.`gnp.kind` = 'observation'")
     assert len(runs) == 1 and runs.iloc[0]["metrics.eval/ap_dynamics"] > 0

@@ -18,6 +18,7 @@ import hashlib
 import json
 import logging
 import shutil
+import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
@@ -80,17 +81,17 @@ def registered_name(family: str, kind: Kind) -> str:
     return f"gnp-{family}-{kind}"
 
 
-def train_key(cfg: Config, dataset_hash: str, family: str, kind: Kind) -> str:
-    """Identity of a training: dataset, family, kind, model and the non-resumable train fields."""
-    data = {"dataset": dataset_hash, "family": family, "kind": kind,
-            "model": cfg.model.model_dump(mode="json"),
+def train_key(cfg: Config, dataset_hash: str) -> str:
+    """Identity of a training: the dataset, the model and the train fields a resume must keep."""
+    data = {"dataset": dataset_hash, "model": cfg.model.model_dump(mode="json"),
             "train": cfg.train.model_dump(mode="json", exclude=set(RESUMABLE_FIELDS))}
     blob = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
 def default_out(cfg: Config, dataset_hash: str, family: str, kind: Kind) -> Path:
-    return DEFAULT_ROOT / f"{cfg.name}-{train_key(cfg, dataset_hash, family, kind)}" / kind
+    """`runs/NAME-KEY/FAMILY-KIND`: a rerun of the same training finds its checkpoints."""
+    return DEFAULT_ROOT / f"{cfg.name}-{train_key(cfg, dataset_hash)}" / f"{family}-{kind}"
 
 
 def _one_latent(decoder: Decoder, grasp_emb: Tensor, z: Tensor) -> Tensor:
@@ -252,14 +253,35 @@ def _dataset_run(client: mlflow.MlflowClient, dataset_hash: str) -> str | None:
     return runs[0].info.run_id if runs else None
 
 
-def _previous_run(client: mlflow.MlflowClient, out_dir: Path, params: dict[str, str]) -> str | None:
-    """The MLflow run of the interrupted training in `out_dir`, if it exists with these params."""
-    try:
-        run = client.get_run((out_dir / RUN_ID_FILE).read_text().strip())
-    except (OSError, MlflowException):
-        return None
-    logged = run.data.params
-    return run.info.run_id if all(logged.get(k, v) == v for k, v in params.items()) else None
+def _logger(cfg: Config, kind: Kind, family: str, manifest: dict, root: Path, out: Path,
+            uri: str, resuming: bool) -> tuple[MLFlowLogger, bool]:
+    """The MLflow logger of this training, and whether its run is new (no run is started yet).
+
+    A resumed training continues the run recorded in `out` unless a parameter changed (MLflow
+    params are write-once); a new run then names the old one in `gnp.resumed_from`.
+    """
+    client = mlflow.MlflowClient(uri)
+    params = tracking.flatten(cfg.model_dump(mode="json"))
+    previous = None
+    if resuming:
+        try:
+            previous = client.get_run((out / RUN_ID_FILE).read_text().strip())
+        except (OSError, MlflowException):
+            previous = None
+    if previous is not None and all(previous.data.params.get(k, v) == v
+                                    for k, v in params.items()):
+        return MLFlowLogger(tracking_uri=uri, run_id=previous.info.run_id), False
+    tags = {"gnp.stage": "train", "gnp.kind": kind, "gnp.family": family,
+            "gnp.config_hash": cfg.hash(), "gnp.dataset_hash": manifest["dataset_hash"],
+            "gnp.dataset_path": str(root.resolve()), "gnp.out_dir": str(out.resolve())}
+    if (dataset_run := _dataset_run(client, manifest["dataset_hash"])) is not None:
+        tags["gnp.dataset_run_id"] = dataset_run
+    if previous is not None:
+        tags["gnp.resumed_from"] = previous.info.run_id
+    if client.get_experiment_by_name(cfg.name) is None:
+        client.create_experiment(cfg.name)
+    return MLFlowLogger(experiment_name=cfg.name, run_name=f"train-{family}-{kind}",
+                        tracking_uri=uri, tags=tags), True
 
 
 def _example(kind: Kind, batch: Batch) -> tuple[np.ndarray, ...]:
@@ -276,8 +298,16 @@ def _signature(kind: Kind, example: tuple[np.ndarray, ...]) -> ModelSignature:
     return ModelSignature(Schema(inputs), Schema([TensorSpec(np.dtype(np.float32), (-1, -1))]))
 
 
-def _requirements() -> list[str]:
-    return [f"{name}=={metadata.version(name)}" for name in ("torch", "numpy", "mlflow")]
+def _log_model(kind: Kind, model: GNP | ObservationModel, example_batch: Batch,
+               name: str) -> mlflow.models.model.ModelInfo:
+    """Log the predictor of `model` (torch.export format) in the active run and register it."""
+    predictor = (GNPPredictor(model) if kind == "gnp" else ObservationPredictor(model)).eval()
+    example = _example(kind, example_batch)
+    requirements = [f"{p}=={metadata.version(p)}" for p in ("torch", "numpy", "mlflow")]
+    return mlflow.pytorch.log_model(
+        predictor, name=kind, input_example=example, signature=_signature(kind, example),
+        registered_model_name=name, pip_requirements=requirements,
+    )
 
 
 def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
@@ -286,9 +316,10 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
           callbacks: Sequence[Callback] = ()) -> TrainResult:
     """Train one model of `kind` on a dataset folder; see the module docstring.
 
-    Fails before training, with the file and field named, when the dataset's features differ
-    from `cfg`'s, a column is missing, there are no training objects, or the checkpoint to
-    resume was trained with another config. `resume=False` starts over in `out_dir`.
+    Fails before training (and before any MLflow run), with the file and field named, when the
+    dataset's features differ from `cfg`'s, a column is missing, there are no training objects
+    or the checkpoint to resume was trained with another config. `resume=False` starts over in
+    `out_dir` (default `default_out`). `callbacks` are added to the Lightning trainer's.
     """
     if kind not in KINDS:
         raise ConfigError(f"kind must be one of {KINDS}, got {kind!r}")
@@ -300,10 +331,8 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
     out = Path(out_dir) if out_dir is not None else default_out(
         cfg, manifest["dataset_hash"], family, kind)
     ckpt_dir = out / "checkpoints"
-    if not resume and out.exists():
+    if not resume:
         shutil.rmtree(ckpt_dir, ignore_errors=True)
-        (out / RUN_ID_FILE).unlink(missing_ok=True)
-    out.mkdir(parents=True, exist_ok=True)
     if cfg.train.threads is not None:
         torch.set_num_threads(cfg.train.threads)
     L.seed_everything(cfg.seed, workers=True, verbose=False)
@@ -311,62 +340,47 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
     start = _resume_point(module, ckpt_dir) if resume else None
 
     uri = tracking.tracking_uri(tracking_uri)
-    mlflow.set_tracking_uri(uri)
-    client = mlflow.MlflowClient(uri)
-    params = tracking.flatten(cfg.model_dump(mode="json"))
-    run_id = _previous_run(client, out, params) if start is not None else None
-    tags = {"gnp.stage": "train", "gnp.kind": kind, "gnp.family": family,
-            "gnp.config_hash": cfg.hash(), "gnp.dataset_hash": manifest["dataset_hash"],
-            "gnp.dataset_path": str(root.resolve()), "gnp.out_dir": str(out.resolve())}
-    if (dataset_run := _dataset_run(client, manifest["dataset_hash"])) is not None:
-        tags["gnp.dataset_run_id"] = dataset_run
-    logger = MLFlowLogger(experiment_name=cfg.name, run_name=f"train-{family}-{kind}",
-                          tracking_uri=uri, tags=tags, run_id=run_id)
-    if run_id is None:
-        logger.log_hyperparams(params)
-    (out / RUN_ID_FILE).write_text(logger.run_id)
-
+    logger, new_run = _logger(cfg, kind, family, manifest, root, out, uri, start is not None)
     best = ModelCheckpoint(dirpath=ckpt_dir, filename="best-{epoch:03d}", monitor="val/bce",
                            mode="min", save_top_k=1, save_last=True)
     stop = [] if cfg.train.patience is None else [
         EarlyStopping(monitor="val/bce", mode="min", patience=cfg.train.patience)]
-    trainer = L.Trainer(
+    trainer = L.Trainer(  # checks accelerator and devices before the run starts
         max_epochs=cfg.train.epochs, accelerator=cfg.train.accelerator,
         devices=cfg.train.devices, logger=logger, callbacks=[best, *stop, *callbacks],
         enable_progress_bar=False, enable_model_summary=False, num_sanity_val_steps=0,
         log_every_n_steps=1, default_root_dir=out,
     )
-    log.info("training %s/%s on %s -> %s%s", family, kind, root, out,
-             f" (resuming {start.name})" if start else "")
-    trainer.fit(module, datamodule=data, ckpt_path=start)
+    if new_run:
+        logger.log_hyperparams(tracking.flatten(cfg.model_dump(mode="json")))
+    out.mkdir(parents=True, exist_ok=True)
+    (out / RUN_ID_FILE).write_text(logger.run_id)
+    log.info("training %s/%s on %s -> %s%s (MLflow run %s)", family, kind, root, out,
+             f", resuming {start.name}" if start else "", logger.run_id)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "Checkpoint directory .* exists and is not empty")
+        trainer.fit(module, datamodule=data, ckpt_path=start)
 
     best_path = Path(best.best_model_path or best.last_model_path)
     trained = type(module).load_from_checkpoint(best_path, map_location="cpu").model.eval()
     batches = list(data.val_dataloader())
     if kind == "gnp":
         evaluation = evaluate_gnp(trained, batches, seed=cfg.seed)
-        predictor: nn.Module = GNPPredictor(trained)
     else:
         evaluation = evaluate_observation(trained, batches)
-        predictor = ObservationPredictor(trained)
-    example = _example(kind, batches[0])
+    best_bce = float("nan") if best.best_model_score is None else float(best.best_model_score)
     name = registered_name(family, kind)
+    mlflow.set_tracking_uri(uri)
     with mlflow.start_run(run_id=logger.run_id):
-        mlflow.log_metrics({f"eval/{k}": v for k, v in evaluation.items()})
-        mlflow.log_metric("best/val_bce", float(best.best_model_score or float("nan")))
+        mlflow.log_metrics({f"eval/{k}": v for k, v in evaluation.items()} | {"best/val_bce": best_bce})
         mlflow.log_dict(evaluation, "evaluation.json")
-        info = mlflow.pytorch.log_model(
-            predictor.eval(), name=kind, input_example=example,
-            signature=_signature(kind, example), registered_model_name=name,
-            pip_requirements=_requirements(),
-        )
+        info = _log_model(kind, trained, batches[0], name)
     version = None if info.registered_model_version is None else str(info.registered_model_version)
     return TrainResult(
         kind=kind, family=family, tracking_uri=uri, experiment=cfg.name, run_id=logger.run_id,
         model_uri=f"models:/{name}/{version}" if version else info.model_uri,
         registered_name=name, version=version, best_checkpoint=best_path,
-        best_val_bce=float(best.best_model_score or float("nan")),
-        epochs=trainer.current_epoch, evaluation=evaluation,
+        best_val_bce=best_bce, epochs=trainer.current_epoch, evaluation=evaluation,
     )
 
 

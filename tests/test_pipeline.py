@@ -1,0 +1,94 @@
+"""The whole pipeline flow on a tiny config, checked through what it leaves in MLflow."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mlflow
+import pytest
+
+from gnp.config import Config
+
+TINY = {
+    "name": "tiny-pipeline", "seed": 1, "objects_per_chunk": 3, "workers": 2,
+    "families": [{"name": "boxes", "train_geometries": 4, "test_geometries": 2,
+                  "dynamics_per_geometry": 1}],
+    "grasps": {"train_per_object": 8, "val_per_object": 3, "eval_per_object": 8, "pool_per_object": 6},
+    "features": {"global_points": 16, "local_points": 8},
+    "model": {"global_widths": [16], "local_widths": [16], "encoder_widths": [32],
+              "decoder_widths": [32, 16]},
+    "train": {"epochs": 2, "batch_size": 2, "targets": 3},
+    "evaluation": {"n_steps": 3, "steps": [0, 1, 3], "pool_size": 3, "particle_counts": [10],
+                   "pf_sources": ["replay"], "demo_pool": 20},
+}
+STEP_METRICS = {"ap_median", "ap_q25", "ap_q75", "success_f20", "success_f15", "success_f10",
+                "minforce_success", "minforce_regret"}
+FIGURES = {f"figures/{name}" for name in (
+    "fig4_gnp_vs_pf.png", "fig5_pf_particles.png", "fig6_steps_to_success.png",
+    "fig7_ig_vs_random.png", "fig8_planners.png", "fig9_pf_planning.png")}
+
+
+@pytest.fixture(scope="module")
+def pipeline_run(prefect_harness, tmp_path_factory):
+    from flows.pipeline import pipeline
+
+    work = tmp_path_factory.mktemp("pipeline")
+    uri = f"sqlite:///{work / 'mlflow.db'}"
+    cwd = Path.cwd()
+    import os
+
+    os.chdir(work)
+    try:
+        report = pipeline(Config.model_validate(TINY), tracking_uri=uri)
+    finally:
+        os.chdir(cwd)
+    mlflow.set_tracking_uri(uri)
+    return work, report
+
+
+def runs(stage: str):
+    return mlflow.search_runs(experiment_names=["tiny-pipeline"],
+                              filter_string=f"tags.`gnp.stage` = '{stage}'", output_format="list")
+
+
+def test_every_stage_leaves_runs(pipeline_run):
+    assert len(runs("dataset")) == 1
+    assert {r.data.tags["gnp.kind"] for r in runs("train")} == {"gnp", "observation"}
+    assert len(runs("sweep")) == 1
+    # GNP random + IG, PF sis + ibis replaying the GNP's grasps; two planners each
+    assert len(runs("evaluate")) == 4 * 2
+
+
+def test_evaluate_runs_carry_spec_params_and_step_metrics(pipeline_run):
+    client = mlflow.MlflowClient()
+    parent = runs("sweep")[0].info.run_id
+    for run in runs("evaluate"):
+        assert run.data.tags["mlflow.parentRunId"] == parent
+        params = run.data.params
+        assert {"method", "strategy", "n_particles", "planner", "family"} <= set(params)
+        assert params["method"] in {"gnp", "pf"} and params["planner"] in {"mc", "ml"}
+        assert STEP_METRICS - {"minforce_regret"} <= set(run.data.metrics)
+        steps = [m.step for m in client.get_metric_history(run.info.run_id, "ap_median")]
+        assert steps == [0, 1, 3]
+        artifacts = [a.path for a in client.list_artifacts(run.info.run_id, "per_object")]
+        assert len(artifacts) == 1 and artifacts[0].endswith(".parquet")
+
+
+def test_sweep_run_has_every_figure_and_table(pipeline_run):
+    work, report = pipeline_run
+    client = mlflow.MlflowClient()
+    parent = runs("sweep")[0].info.run_id
+    figures = {a.path for a in client.list_artifacts(parent, "figures")}
+    assert figures == FIGURES
+    top = {a.path for a in client.list_artifacts(parent)}
+    assert {"step_metrics.csv", "timings.csv", "fig10_demo.csv"} <= top
+    assert all((work / f).stat().st_size > 10_000 for f in report["figures"])
+
+
+def test_train_runs_log_per_epoch_metrics_and_register_models(pipeline_run):
+    client = mlflow.MlflowClient()
+    for run in runs("train"):
+        history = client.get_metric_history(run.info.run_id, "val/bce")
+        assert len(history) == 2
+    names = {m.name for m in client.search_registered_models()}
+    assert {"gnp-boxes-gnp", "gnp-boxes-observation"} <= names
