@@ -24,3 +24,10 @@ evaluation:
   max_objects: 30
   particle_counts: [10, 100, 1000, 10000]
   pf_sources: [replay]
+model:
+  global_widths: [64, 128, 256]
+  local_widths: [32, 64, 128]
+train:
+  epochs: 30
+  batch_size: 16
+  patience: 8

@@ -22,7 +22,8 @@ def train_task(cfg: Config, dataset_root: Path, family: str, kind: training.Kind
 
 
 @flow(name="train")
-def train_flow(cfg: Config, dataset_root: Path, tracking_uri: str | None = None) -> list[TrainResult]:
+def train_flow(cfg: Config, dataset_root: Path,
+               tracking_uri: str | None = None) -> list[TrainResult]:
     """Train both models for every family of `cfg` on the dataset in `dataset_root`."""
     results = [train_task(cfg, Path(dataset_root), fam.name, kind, tracking_uri)
                for fam in cfg.families for kind in training.KINDS]

@@ -22,6 +22,13 @@ def _bench(args: argparse.Namespace) -> int:
         from gnp.bench import generate
 
         result = generate.run(args.config or Path("configs/boxes.yaml"), geometries=args.geometries)
+    elif args.what == "inference":
+        from gnp.bench import inference
+
+        if args.dataset is None or args.models is None:
+            raise ConfigError("gnp bench inference: --dataset DIR and --models BUNDLE are required")
+        result = inference.run_on_dataset(str(args.dataset), str(args.models), n_objects=args.objects,
+                                          n_updates=args.updates, seed=args.seed)
     elif args.what == "train":
         from gnp.bench import train
 
@@ -44,9 +51,12 @@ def _generate(args: argparse.Namespace) -> int:
 def _train(args: argparse.Namespace) -> int:
     from flows.generate import generate
     from flows.train import train
+    from gnp.models.datamodule import check_compatible
     from gnp.models.training import summary
 
     cfg = load_config(args.config)
+    if args.dataset is not None:
+        check_compatible(cfg, args.dataset)  # fail at once, before a Prefect server starts
     with prefect_server():
         root = args.dataset or generate(cfg, tracking_uri=args.tracking_uri)
         results = train(cfg, root, tracking_uri=args.tracking_uri)
@@ -105,7 +115,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     bench = sub.add_parser("bench", help="benchmarks, printed as JSON")
-    bench.add_argument("what", choices=["sim", "generate", "train"])
+    bench.add_argument("what", choices=["sim", "generate", "train", "inference"])
+    bench.add_argument("--dataset", type=Path, default=None, help="dataset folder (bench inference)")
+    bench.add_argument("--models", type=Path, default=None, help="model bundle (bench inference)")
+    bench.add_argument("--objects", type=int, default=100, help="test objects (bench inference)")
+    bench.add_argument("--updates", type=int, default=25, help="updates per object (bench inference)")
     bench.add_argument("--config", type=Path, default=None, help="config (bench generate)")
     bench.add_argument("--geometries", type=int, default=24, help="geometries (bench generate)")
     bench.add_argument("--json", action="store_true", help="one line of JSON")

@@ -16,10 +16,11 @@ import yaml
 from gnp.config import Config, ConfigError
 from gnp.data import generate as gen
 from gnp.data import store
-from gnp.models.datamodule import ContextSplit, GraspDataModule
 from gnp.models.config import ModelConfig, TrainConfig
-from gnp.models.modules import GNPModule
-from gnp.models.training import EVAL_CONTEXTS, GNPPredictor, TrainResult, summary, train
+from gnp.models.datamodule import ContextSplit, GraspDataModule
+from gnp.models.modules import GNPModule, ObservationModule
+from gnp.models.training import (EVAL_CONTEXTS, GNPPredictor, ObservationPredictor, TrainResult,
+                                 summary, train)
 
 SMALL_MODEL = {"global_widths": [16, 32], "local_widths": [16, 32], "encoder_widths": [32, 32],
                "encoder_head_widths": [32], "decoder_widths": [32, 32]}
@@ -153,15 +154,20 @@ def _copy(root: Path, to: Path) -> Path:
 
 
 def test_bad_inputs_fail_before_training(dataset: tuple[Path, str], uri: str,
-                                         tmp_path: Path) -> None:
+                                         tmp_path: Path, capsys) -> None:
+    from gnp.cli import main
+
     root = dataset[0]
-    other = Config.model_validate({**TINY, "name": "mismatch",
-                                   "features": {"global_points": 64, "local_points": 16}})
+    data = {**TINY, "name": "mismatch", "features": {"global_points": 64, "local_points": 16}}
     with pytest.raises(store.DatasetError,
                        match=r"manifest.json: .*features.global_points = 32 in the dataset, 64"):
-        train(other, root, tracking_uri=uri, out_dir=tmp_path / "out")
+        train(Config.model_validate(data), root, tracking_uri=uri, out_dir=tmp_path / "out")
     assert not (tmp_path / "out").exists()
     assert mlflow.MlflowClient(uri).get_experiment_by_name("mismatch") is None
+    path = tmp_path / "mismatch.yaml"
+    path.write_text(yaml.safe_dump(data))
+    assert main(["train", str(path), "--dataset", str(root), "--tracking-uri", uri]) == 2
+    assert "features.global_points = 32 in the dataset" in capsys.readouterr().err
 
     missing = _copy(root, tmp_path / "missing")
     grasps = pd.read_parquet(missing / store.GRASPS)
@@ -193,9 +199,19 @@ def test_cli_trains_both_models_with_the_flow(prefect_harness, dataset: tuple[Pa
     assert "GNP AP" in out and "GNP mean sigma" in out and "z = 0 ablation AP" in out
     assert "observation model AP (true dynamics)" in out and "models:/gnp-boxes-observation/" in out
     assert len(list((tmp_path / "runs").glob("tiny-train-*/boxes-*/checkpoints/last.ckpt"))) == 2
+    mlflow.set_tracking_uri(uri)
     runs = mlflow.search_runs(experiment_names=["tiny-train"],
                               filter_string="tags.`gnp.kind` = 'observation'")
     assert len(runs) == 1 and runs.iloc[0]["metrics.eval/ap_dynamics"] > 0
+    reloaded = mlflow.pytorch.load_model("models:/gnp-boxes-observation/1")
+    best = next((tmp_path / "runs").glob("tiny-train-*/boxes-observation/checkpoints/best-*.ckpt"))
+    original = ObservationPredictor(ObservationModule.load_from_checkpoint(best).model.eval())
+    data = GraspDataModule(dataset[0], TrainConfig(batch_size=3))
+    data.setup()
+    batch = next(iter(data.val_dataloader()))
+    args = [batch[k] for k in ObservationPredictor.input_names]
+    with torch.no_grad():
+        assert torch.equal(reloaded(*args), original(*args))
 
 
 def test_summary_lists_every_model(trained: TrainResult) -> None:

@@ -44,12 +44,11 @@ def _finish(fig, axes, title: str, note: str | None) -> plt.Figure:
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8)
     fig.suptitle(title + (f"\n{note}" if note else ""), fontsize=10)
-    fig.tight_layout()
     return fig
 
 
 def _axes(n: int, width: float = 4.5):
-    fig, axes = plt.subplots(1, n, figsize=(width * n, 3.6), squeeze=False)
+    fig, axes = plt.subplots(1, n, figsize=(width * n, 3.8), squeeze=False, layout="constrained")
     return fig, axes[0]
 
 

@@ -182,3 +182,25 @@ def random_problem(
             h = model.grasp_features(x)
             objects.append(BenchObject(x, h, torch.bernoulli(likelihood(box(1), h)[0])))
     return model, likelihood, objects
+
+
+def run_on_dataset(dataset_root: str, bundle: str, family: str | None = None, n_objects: int = 100,
+                   **kwargs) -> dict:
+    """`run` on real test objects (their candidate pools) with a trained model bundle.
+
+    The PF prior box spans every object's CoM box (normalised bounding box of its cloud) and
+    the full mass and friction ranges.
+    """
+    from gnp.evaluation.runner import prepare
+    from gnp.inference.models import GNPModel, ObservationLikelihood
+    from gnp.models.bundle import load_bundle
+
+    gnp, observation = load_bundle(bundle)
+    tests = prepare(dataset_root, gnp, observation, n_objects, None if family is None else (family,))
+    objects = [BenchObject(g.pool_inputs, p.pool_inputs, torch.as_tensor(g.pool_labels, dtype=torch.float32))
+               for g, p in zip(tests.gnp, tests.pf, strict=True)]
+    low = torch.stack([b[0] for b in tests.prior_boxes]).min(0).values
+    high = torch.stack([b[1] for b in tests.prior_boxes]).max(0).values
+    result = run(GNPModel(gnp), ObservationLikelihood(observation), objects, low, high, **kwargs)
+    result["config"] |= {"dataset": str(dataset_root), "models": str(bundle)}
+    return result

@@ -38,7 +38,8 @@ def _timed(fn: Callable[[], object], repeats: int, device: torch.device) -> dict
         sync()
         wall.append(time.perf_counter() - w)
         cpu.append(time.process_time() - c)
-    return {"wall_ms_mean": 1e3 * statistics.fmean(wall), "wall_ms_std": 1e3 * statistics.pstdev(wall),
+    return {"wall_ms_mean": 1e3 * statistics.fmean(wall),
+            "wall_ms_std": 1e3 * statistics.pstdev(wall),
             "cpu_ms_mean": 1e3 * statistics.fmean(cpu), "n": repeats}
 
 

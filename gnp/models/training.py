@@ -37,13 +37,13 @@ from mlflow.types import Schema, TensorSpec
 from sklearn.metrics import average_precision_score
 from torch import Tensor, nn
 
+from gnp import tracking
 from gnp.config import Config, ConfigError
 from gnp.models.components.decoder import Decoder
 from gnp.models.config import RUNTIME_TRAIN_FIELDS
 from gnp.models.datamodule import GraspDataModule, check_compatible
 from gnp.models.gnp import GNP, Batch, ObservationModel
 from gnp.models.modules import GNPModule, ObservationModule
-from gnp import tracking
 
 log = logging.getLogger(__name__)
 
@@ -225,7 +225,8 @@ def _module(kind: Kind, cfg: Config) -> L.LightningModule:
 
 def _resume_point(module: L.LightningModule, ckpt_dir: Path) -> Path | None:
     """The newest loadable checkpoint of `ckpt_dir`, checked against the module's config."""
-    found = sorted(ckpt_dir.glob("*.ckpt"), key=lambda p: (p.name != "last.ckpt", -p.stat().st_mtime))
+    found = sorted(ckpt_dir.glob("*.ckpt"),
+                   key=lambda p: (p.name != "last.ckpt", -p.stat().st_mtime))
     for path in found:
         try:
             saved = torch.load(path, map_location="cpu", weights_only=False)["hyper_parameters"]
@@ -372,7 +373,8 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
     name = registered_name(family, kind)
     mlflow.set_tracking_uri(uri)
     with mlflow.start_run(run_id=logger.run_id):
-        mlflow.log_metrics({f"eval/{k}": v for k, v in evaluation.items()} | {"best/val_bce": best_bce})
+        mlflow.log_metrics({f"eval/{k}": v for k, v in evaluation.items()}
+                           | {"best/val_bce": best_bce})
         mlflow.log_dict(evaluation, "evaluation.json")
         info = _log_model(kind, trained, batches[0], name)
     version = None if info.registered_model_version is None else str(info.registered_model_version)
@@ -385,7 +387,8 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
 
 
 def summary(results: Sequence[TrainResult]) -> str:
-    """The validation AP table (GNP by context size, z = 0, observation model) and where runs are."""
+    """The validation AP table (GNP per context size, z = 0, observation model), mean σ per
+    context size, and where the MLflow runs and models are."""
     lines = []
     for family in dict.fromkeys(r.family for r in results):
         by_kind = {r.kind: r for r in results if r.family == family}
@@ -399,7 +402,8 @@ def summary(results: Sequence[TrainResult]) -> str:
                          + "".join(f"{gnp.evaluation[f'sigma_ctx_{k}']:8.3f}" for k in sizes))
             lines.append(f"  z = 0 ablation AP  {gnp.evaluation['ap_z0']:8.3f}")
         if (obs := by_kind.get("observation")) is not None:
-            lines.append(f"  observation model AP (true dynamics) {obs.evaluation['ap_dynamics']:.3f}")
+            ap = obs.evaluation["ap_dynamics"]
+            lines.append(f"  observation model AP (true dynamics) {ap:.3f}")
     if results:
         lines.append(f"MLflow {results[0].tracking_uri}, experiment {results[0].experiment!r}:")
     for r in results:
