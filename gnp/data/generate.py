@@ -1,0 +1,167 @@
+"""Dataset generation as steps a flow can chain: check, plan, run chunks, finish.
+
+`flows/generate.py` maps `run_chunk` over the plan on a process pool; each step here is plain
+Python, testable without Prefect. A dataset's identity is the hash of (config without runtime
+fields, generator version): the default output folder is named after it, so a rerun with the
+same config finds finished chunks and reuses them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import tempfile
+import time
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from gnp.config import Config, ConfigError
+from gnp.data import store
+from gnp.data.chunks import label_chunk, make_chunks
+from gnp.data.objects import ObjectSpec, object_specs
+from gnp.objects import load_mesh_dir
+
+GENERATOR_VERSION = "1"
+"""Bump when a change to objects, simulation or features changes what a config produces."""
+
+DEFAULT_ROOT = Path("data")
+
+
+def dataset_hash(cfg: Config) -> str:
+    blob = f"{cfg.data_hash()}:{GENERATOR_VERSION}".encode()
+    return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def default_out(cfg: Config) -> Path:
+    return DEFAULT_ROOT / f"{cfg.name}-{dataset_hash(cfg)}"
+
+
+def check_inputs(cfg: Config, out: Path) -> None:
+    """Fail before any simulation: unwritable output, mesh folders without enough usable meshes.
+
+    Raises `ConfigError` naming the folder and what is wrong.
+    """
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=out, prefix=".write-test.")
+        os.close(fd)
+        os.remove(probe)
+    except OSError as e:
+        raise ConfigError(f"output folder {out}: not writable ({e.strerror or e})") from None
+    for fam in cfg.families:
+        if fam.name != "meshes":
+            continue
+        needed = fam.train_geometries + fam.test_geometries
+        try:
+            geometries, rejected = load_mesh_dir(fam.mesh_dir)
+        except OSError as e:
+            raise ConfigError(f"families.meshes.mesh_dir {fam.mesh_dir}: {e}") from None
+        if len(geometries) < needed:
+            reasons = "; ".join(r.reason for r in rejected[:10]) or "no mesh files"
+            raise ConfigError(
+                f"families.meshes.mesh_dir {fam.mesh_dir}: {len(geometries)} usable meshes, "
+                f"{needed} needed (train_geometries + test_geometries). Rejected: {reasons}")
+
+
+def plan(cfg: Config) -> list[tuple[ObjectSpec, ...]]:
+    """The chunks of a config, in a fixed order (their index names their folder)."""
+    return make_chunks(object_specs(cfg), cfg.objects_per_chunk)
+
+
+def run_chunk(cfg: Config, root: Path, index: int, chunk: tuple[ObjectSpec, ...]) -> dict:
+    """Label and write one chunk, unless it is already finished and intact; returns its summary."""
+    done = store.read_done(root, index)
+    if done is not None:
+        return done["summary"] | {"reused": True}
+    start_wall, start_cpu = time.perf_counter(), time.process_time()
+    objects, rejected = label_chunk(cfg, chunk)
+    labels = int(sum(len(o.labels) for o in objects))
+    summary = {
+        "objects": len(objects), "labels": labels,
+        "stable": int(sum(int(o.labels.sum()) for o in objects)),
+        "rejected": rejected,
+        "wall_s": time.perf_counter() - start_wall, "cpu_s": time.process_time() - start_cpu,
+    }
+    store.write_chunk(root, index, objects, {"summary": summary, "dataset_hash": dataset_hash(cfg)})
+    return summary | {"reused": False}
+
+
+def _versions() -> dict[str, str]:
+    names = ["gnp", "numpy", "pandas", "pybullet", "trimesh", "torch", "prefect", "mlflow"]
+    out = {"python": platform.python_version()}
+    for name in names:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            continue
+    return out
+
+
+def summarise(objects: pd.DataFrame, grasps: pd.DataFrame) -> dict:
+    """Objects, grasps and stable fraction per split and family."""
+    merged = grasps.merge(objects[["object_id", "split", "family"]], on="object_id")
+    out = {}
+    for (split, family), g in merged.groupby(["split", "family"]):
+        out[f"{split}/{family}"] = {
+            "objects": int(g["object_id"].nunique()), "grasps": len(g),
+            "stable_fraction": float(g["label"].mean()),
+        }
+    return out
+
+
+def finish(cfg: Config, root: Path, summaries: list[dict], wall_s: float) -> dict:
+    """Consolidate the chunks, write the manifest last; returns it."""
+    checksums = store.consolidate(root, len(summaries))
+    objects = pd.read_parquet(root / store.OBJECTS)
+    grasps = pd.read_parquet(root / store.GRASPS)
+    computed = [s for s in summaries if not s["reused"]]
+    labels_computed = sum(s["labels"] for s in computed)
+    cpu = sum(s["cpu_s"] for s in computed)
+    manifest = {
+        "dataset_hash": dataset_hash(cfg),
+        "config_hash": cfg.hash(),
+        "generator_version": GENERATOR_VERSION,
+        "config": cfg.model_dump(mode="json"),
+        "counts": {"objects": len(objects), "grasps": len(grasps),
+                   "stable_fraction": float(grasps["label"].mean()) if len(grasps) else 0.0},
+        "splits": summarise(objects, grasps),
+        "rejected": {k: v for s in summaries for k, v in s["rejected"].items()},
+        "chunks": len(summaries),
+        "chunks_reused": len(summaries) - len(computed),
+        "wall_s": wall_s,
+        "labels_per_s": labels_computed / wall_s if computed and wall_s > 0 else None,
+        "labels_per_cpu_s": labels_computed / cpu if cpu > 0 else None,
+        "checksums": checksums,
+        "versions": _versions(),
+        "arrays": {"object_clouds": list(np.load(root / store.OBJECT_CLOUDS, mmap_mode="r").shape),
+                   "local_clouds": list(np.load(root / store.LOCAL_CLOUDS, mmap_mode="r").shape)},
+    }
+    store.write_json(root / store.MANIFEST, manifest)
+    return manifest
+
+
+def finished(cfg: Config, root: Path) -> dict | None:
+    """The manifest of `root` if it holds this config's finished, intact dataset, else None."""
+    try:
+        manifest = read_manifest(root)
+    except store.DatasetError:
+        return None
+    if manifest.get("dataset_hash") != dataset_hash(cfg):
+        return None
+    for name, digest in manifest.get("checksums", {}).items():
+        if not (root / name).is_file() or store.sha256(root / name) != digest:
+            return None
+    return manifest
+
+
+def read_manifest(root: Path) -> dict:
+    """The manifest of a finished dataset; `DatasetError` if there is none."""
+    try:
+        return json.loads((root / store.MANIFEST).read_text())
+    except FileNotFoundError:
+        raise store.DatasetError(f"{root}: no {store.MANIFEST} (not a finished dataset)") from None
