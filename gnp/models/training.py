@@ -56,6 +56,8 @@ RESUMABLE_FIELDS = RUNTIME_TRAIN_FIELDS | {"epochs", "patience"}
 """TrainConfig fields that may differ between a checkpoint and the training that resumes it."""
 DEFAULT_ROOT = Path("runs")
 RUN_ID_FILE = "mlflow_run_id"
+FINISHED_FILE = "finished.json"
+"""Written when a training ends (max epochs or early stop): a rerun reuses it instead of fitting on."""
 
 
 @dataclass(frozen=True)
@@ -358,18 +360,26 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
     (out / RUN_ID_FILE).write_text(logger.run_id)
     log.info("training %s/%s on %s -> %s%s (MLflow run %s)", family, kind, root, out,
              f", resuming {start.name}" if start else "", logger.run_id)
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", "Checkpoint directory .* exists and is not empty")
-        trainer.fit(module, datamodule=data, ckpt_path=start)
-
-    best_path = Path(best.best_model_path or best.last_model_path)
+    finished = out / FINISHED_FILE
+    if start is not None and finished.is_file():
+        done = json.loads(finished.read_text())
+        best_path, best_bce, epochs = Path(done["best_checkpoint"]), done["best_val_bce"], done["epochs"]
+        log.info("%s/%s already trained (%d epochs): reusing %s", family, kind, epochs, best_path)
+    else:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", "Checkpoint directory .* exists and is not empty")
+            trainer.fit(module, datamodule=data, ckpt_path=start)
+        best_path = Path(best.best_model_path or best.last_model_path)
+        best_bce = float("nan") if best.best_model_score is None else float(best.best_model_score)
+        epochs = trainer.current_epoch
+        finished.write_text(json.dumps({"best_checkpoint": str(best_path), "best_val_bce": best_bce,
+                                        "epochs": epochs}))
     trained = type(module).load_from_checkpoint(best_path, map_location="cpu").model.eval()
     batches = list(data.val_dataloader())
     if kind == "gnp":
         evaluation = evaluate_gnp(trained, batches, seed=cfg.seed)
     else:
         evaluation = evaluate_observation(trained, batches)
-    best_bce = float("nan") if best.best_model_score is None else float(best.best_model_score)
     name = registered_name(family, kind)
     mlflow.set_tracking_uri(uri)
     with mlflow.start_run(run_id=logger.run_id):
@@ -382,7 +392,7 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
         kind=kind, family=family, tracking_uri=uri, experiment=cfg.name, run_id=logger.run_id,
         model_uri=f"models:/{name}/{version}" if version else info.model_uri,
         registered_name=name, version=version, best_checkpoint=best_path,
-        best_val_bce=best_bce, epochs=trainer.current_epoch, evaluation=evaluation,
+        best_val_bce=best_bce, epochs=epochs, evaluation=evaluation,
     )
 
 
