@@ -100,26 +100,32 @@ def steps_to_reach(rows: pd.DataFrame, column: str, target: float) -> float:
 
 
 def fig6_steps_to_success(m: pd.DataFrame, note: str | None = None) -> plt.Figure:
-    """Adaptation grasps needed to reach a grasp-success rate, easy (≤20 N) and hard (≤10 N)."""
+    """Adaptation grasps needed to reach a grasp-success rate, easy (≤20 N) and hard (≤10 N).
+
+    Rows are the two difficulty levels, columns the families; every bar carries its value, and
+    a target the strategy never reached within the evaluated steps is marked "n/r".
+    """
     fams = _families(m)
-    fig, axes = _axes(2 * len(fams), width=3.6)
+    fig, axes = plt.subplots(2, len(fams), figsize=(5.0 * len(fams), 6.4), squeeze=False,
+                             layout="constrained")
     width = 0.38
     x = np.arange(len(TARGET_SUCCESS))
     mc = m[(m["planner"] == "mc") & (m["method"] == "gnp")]
+    top = max(1.0, float(m["step"].max()))
     for i, fam in enumerate(fams):
-        for j, (col, level) in enumerate((("success_f20", "easy <20 N"), ("success_f10", "hard <10 N"))):
-            ax = axes[2 * i + j]
+        for j, (col, level) in enumerate((("success_f20", "easy ≤20 N"), ("success_f10", "hard ≤10 N"))):
+            ax = axes[j, i]
             for k, strategy in enumerate(("random", "ig")):
-                rows = _select(mc, family=fam, strategy=strategy)
-                ys = [steps_to_reach(rows, col, t) for t in TARGET_SUCCESS]
-                ax.bar(x + (k - 0.5) * width, np.nan_to_num(ys, nan=0), width, label=strategy,
-                       hatch=None if strategy == "ig" else "//")
-                for xi, y in zip(x, ys, strict=True):
-                    if np.isnan(y):
-                        ax.text(xi + (k - 0.5) * width, 0.2, "–", ha="center", fontsize=7)
+                ys = [steps_to_reach(_select(mc, family=fam, strategy=strategy), col, t) for t in TARGET_SUCCESS]
+                xs = x + (k - 0.5) * width
+                ax.bar(xs, np.nan_to_num(ys, nan=0), width, label=strategy, hatch="//" if k == 0 else None)
+                for xi, y in zip(xs, ys, strict=True):
+                    ax.text(xi, (0 if np.isnan(y) else y) + 0.02 * top, "n/r" if np.isnan(y) else f"{y:.0f}",
+                            ha="center", va="bottom", fontsize=7)
             ax.set_xticks(x, [f"{t:.0%}" for t in TARGET_SUCCESS])
-            ax.set(title=f"{fam}: {level}", xlabel="target success rate", ylabel="grasps needed")
-    return _finish(fig, axes, "Fig. 6: grasps needed for a success rate ('–': not reached)", note)
+            ax.set_ylim(0, top * 1.15)
+            ax.set(title=f"{fam}: {level}", xlabel="target grasp success rate", ylabel="adaptation grasps needed")
+    return _finish(fig, axes.ravel(), "Fig. 6: adaptation grasps needed to reach a success rate (GNP, n/r: not reached)", note)
 
 
 def fig7_ig_vs_random(m: pd.DataFrame, note: str | None = None) -> plt.Figure:
