@@ -21,7 +21,8 @@ def _bench(args: argparse.Namespace) -> int:
     elif args.what == "generate":
         from gnp.bench import generate
 
-        result = generate.run(args.config or Path("configs/boxes.yaml"), geometries=args.geometries)
+        result = generate.run(args.config or Path("configs/boxes.yaml"), geometries=args.geometries,
+                              objects_per_chunk=args.objects_per_chunk)
     elif args.what == "inference":
         from gnp.bench import inference
 
@@ -121,7 +122,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--objects", type=int, default=100, help="test objects (bench inference)")
     bench.add_argument("--updates", type=int, default=25, help="updates per object (bench inference)")
     bench.add_argument("--config", type=Path, default=None, help="config (bench generate)")
-    bench.add_argument("--geometries", type=int, default=24, help="geometries (bench generate)")
+    bench.add_argument("--geometries", type=int, default=48, help="geometries (bench generate)")
+    bench.add_argument("--objects-per-chunk", type=int, default=4, help="chunk size (bench generate)")
     bench.add_argument("--json", action="store_true", help="one line of JSON")
     bench.add_argument("--grasps", type=int, default=500, help="grasps per family")
     bench.add_argument("--families", nargs="+", default=["boxes", "shapenet_style"])
