@@ -28,5 +28,16 @@ def prefect_harness():
 
 
 @pytest.fixture
+def one_thread():
+    """Torch on one thread: small ops on this 2-core machine run faster, and timings are per core."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+@pytest.fixture
 def tracking_uri(tmp_path: Path) -> str:
     return f"sqlite:///{tmp_path / 'mlflow.db'}"

@@ -17,12 +17,7 @@ from gnp.planning.reward import F_MAX
 TASK = Logistic(a=4.0, b=0.5)
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def data(n: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:

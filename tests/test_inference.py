@@ -18,12 +18,7 @@ TASK = Logistic(a=4.0, b=0.5)
 X_SCALE = 2.0
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def observations(n: int, seed: int, theta=(0.4, -0.3)) -> tuple[torch.Tensor, torch.Tensor]:
