@@ -137,7 +137,7 @@ def sweep_flow(cfg: Config, dataset_root: Path, models: dict[str, Path], out: Pa
     for fam, method in todo:
         _log_point(client, experiment_id, parent, cfg, fam, method, store.path(fam, method), metrics)
     ev = cfg.evaluation
-    note = (f"{len(store.load(families[0], todo[0][1])[0]['object_id'].unique())} test objects per family; "
+    note = (f"{results[todo[0]]['object_id'].nunique()} test objects per family; "
             f"scored at steps {','.join(map(str, ev.steps))}")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
