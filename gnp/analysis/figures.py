@@ -1,9 +1,11 @@
-"""The paper's figures 4–9 from sweep metrics: one implementation each, for flows and notebooks.
+"""The paper's figures from sweep metrics: one implementation each, for flows, notebooks, reports.
 
 Input is the step-metric table of a sweep (`gnp.evaluation.runner.aggregate` rows with the
 point's params: key, method, strategy, n_particles, pf_method, replay, planner, family) and the
 update-timing table (key, method, n_particles, pf_method, update_wall_s mean/std, update_cpu_s
-mean/std). Each function returns a matplotlib Figure; `save_all` writes them as PNGs.
+mean/std), as `gnp.evaluation.sweep` builds them or `gnp.analysis.runs` loads them from MLflow.
+Figures 4–9, the Fig. 10 demo, training curves and the comparison of two sweeps each return a
+matplotlib Figure; `save_all` writes figures 4–9 as PNGs.
 """
 
 from __future__ import annotations
@@ -14,10 +16,12 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib import ticker  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 TARGET_SUCCESS = (0.6, 0.7, 0.8, 0.85, 0.9)
+DPI = 110
 
 
 def _families(m: pd.DataFrame) -> list[str]:
@@ -31,19 +35,31 @@ def _select(m: pd.DataFrame, **where) -> pd.DataFrame:
     return m[keep].sort_values("step")
 
 
+LINE_STYLES = (("-", "o"), ("--", "s"), ("-.", "^"), (":", "D"))
+"""(linestyle, marker) of the 1st, 2nd … line of an axes: curves that coincide stay visible."""
+
+
+def _line(ax, x, y, label: str, color=None, **kw):
+    ls, marker = LINE_STYLES[len(ax.lines) % len(LINE_STYLES)]
+    line, = ax.plot(x, y, ls=ls, marker=marker, ms=4, lw=1.6, label=label, color=color, **kw)
+    return line
+
+
 def _ap_band(ax, rows: pd.DataFrame, label: str, color=None) -> None:
     if rows.empty:
         return
-    line, = ax.plot(rows["step"], rows["ap_median"], marker="o", ms=3, label=label, color=color)
-    ax.fill_between(rows["step"], rows["ap_q25"], rows["ap_q75"], alpha=0.2, color=line.get_color())
+    line = _line(ax, rows["step"], rows["ap_median"], label, color)
+    ax.fill_between(rows["step"], rows["ap_q25"], rows["ap_q75"], alpha=0.15, color=line.get_color())
 
 
 def _finish(fig, axes, title: str, note: str | None) -> plt.Figure:
     for ax in np.atleast_1d(axes):
         ax.grid(alpha=0.3)
+        if ax.get_xlabel() == "adaptation grasps":
+            ax.xaxis.set_major_locator(ticker.MaxNLocator(integer=True))
         if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=8)
-    fig.suptitle(title + (f"\n{note}" if note else ""), fontsize=10)
+            ax.legend(fontsize=9)
+    fig.suptitle(title + (f"\n{note}" if note else ""), fontsize=11)
     return fig
 
 
@@ -88,9 +104,23 @@ def fig5_pf_particles(m: pd.DataFrame, timings: pd.DataFrame, note: str | None =
     gnp = timings[timings["method"] == "gnp"]
     if not gnp.empty:
         right.axhline(gnp["update_cpu_mean"].iloc[0] * 1e3, color="k", ls="--", label="GNP (CPU)")
-    right.set(xscale="log", yscale="log", xlabel="particles N", ylabel="update time (ms)",
-              title="belief update time")
+    right.set(xscale="log", yscale="log", xlabel="particles N", ylabel="update time per grasp (ms, CPU)",
+              title="belief update time (mean ± std)")
+    _plain_log_labels(right.yaxis)
     return _finish(fig, (left, right), "Fig. 5: particle filter analysis", note)
+
+
+class _PlainLogFormatter(ticker.LogFormatter):
+    """Log-axis labels as plain numbers (0.4, 20, 1000) instead of 4×10⁻¹."""
+
+    def _num_to_string(self, x: float, vmin: float, vmax: float) -> str:
+        return f"{x:g}"
+
+
+def _plain_log_labels(axis) -> None:
+    """Plain labels on a log axis; minor ticks are labelled only when it spans about a decade."""
+    axis.set_major_formatter(_PlainLogFormatter())
+    axis.set_minor_formatter(_PlainLogFormatter(labelOnlyBase=False, minor_thresholds=(1, 0.5)))
 
 
 def steps_to_reach(rows: pd.DataFrame, column: str, target: float) -> float:
@@ -121,11 +151,12 @@ def fig6_steps_to_success(m: pd.DataFrame, note: str | None = None) -> plt.Figur
                 ax.bar(xs, np.nan_to_num(ys, nan=0), width, label=strategy, hatch="//" if k == 0 else None)
                 for xi, y in zip(xs, ys, strict=True):
                     ax.text(xi, (0 if np.isnan(y) else y) + 0.02 * top, "n/r" if np.isnan(y) else f"{y:.0f}",
-                            ha="center", va="bottom", fontsize=7)
+                            ha="center", va="bottom", fontsize=8)
             ax.set_xticks(x, [f"{t:.0%}" for t in TARGET_SUCCESS])
             ax.set_ylim(0, top * 1.15)
             ax.set(title=f"{fam}: {level}", xlabel="target grasp success rate", ylabel="adaptation grasps needed")
-    return _finish(fig, axes.ravel(), "Fig. 6: adaptation grasps needed to reach a success rate (GNP, n/r: not reached)", note)
+    return _finish(fig, axes.ravel(), "Fig. 6: adaptation grasps needed to reach a grasp success rate\n"
+                   "(GNP, most feasible grasp; n/r: not reached)", note)
 
 
 def fig7_ig_vs_random(m: pd.DataFrame, note: str | None = None) -> plt.Figure:
@@ -145,10 +176,13 @@ def _minforce(m: pd.DataFrame, groups: list[tuple[str, pd.DataFrame]], title: st
     fig, (succ, regret) = _axes(2)
     for label, rows in groups:
         rows = rows.sort_values("step")
-        succ.plot(rows["step"], rows["minforce_success"], marker="o", ms=3, label=label)
-        regret.plot(rows["step"], rows["minforce_regret"], marker="o", ms=3, label=label)
-    succ.set(xlabel="adaptation grasps", ylabel="task success", title="min-force task: success")
-    regret.set(xlabel="adaptation grasps", ylabel="normalised regret (successes)", title="regret")
+        _line(succ, rows["step"], rows["minforce_success"], label)
+        _line(regret, rows["step"], rows["minforce_regret"], label)
+    succ.set(xlabel="adaptation grasps", ylabel="task success rate", title="min-force task: success",
+             ylim=(-0.03, 1.03))
+    regret.set(xlabel="adaptation grasps", ylabel="normalised regret (successful grasps)",
+               title="min-force task: regret")
+    regret.set_ylim(bottom=-0.02)
     return _finish(fig, (succ, regret), title, note)
 
 
@@ -170,21 +204,108 @@ def fig9_pf_planning(m: pd.DataFrame, note: str | None = None) -> plt.Figure:
     return _minforce(m, groups, f"Fig. 9: particle filters on the min-force task ({fam})", note)
 
 
+def _fraction(count: str) -> float:
+    """ "8/20" -> 0.4."""
+    k, n = str(count).split("/")
+    return int(k) / int(n)
+
+
+def fig10_demo(demo: pd.DataFrame, note: str | None = None) -> plt.Figure:
+    """Fig. 10 in simulation: success over the test trials per block, before and after adaptation,
+    next to the paper's robot results."""
+    adapted = next(c for c in demo.columns if c.startswith("success_at") and c.endswith("_gnp")
+                   and c != "success_at0_gnp")
+    n_adapt = adapted.removeprefix("success_at").removesuffix("_gnp")
+    bars = (("success_at0_geometry", "@0 geometry only", None), ("success_at0_gnp", "@0 GNP", None),
+            (adapted, f"@{n_adapt} GNP (IG)", None), ("paper_at0", "paper robot @0", "//"),
+            ("paper_at10", "paper robot @10", "//"))
+    fig, (ax,) = _axes(1, width=6.5)
+    x = np.arange(len(demo))
+    width = 0.8 / len(bars)
+    for k, (col, label, hatch) in enumerate(bars):
+        ys = [_fraction(v) for v in demo[col]]
+        xs = x + (k - (len(bars) - 1) / 2) * width
+        ax.bar(xs, ys, width, label=label, hatch=hatch, alpha=0.55 if hatch else 1.0)
+        for xi, y, v in zip(xs, ys, demo[col], strict=True):
+            ax.text(xi, y + 0.02, str(v), ha="center", va="bottom", fontsize=7.5)
+    ax.set_xticks(x, [f"{r.block}\n{r.mass_g} g, CoM {r.com_cm} cm" for r in demo.itertuples()])
+    ax.set(ylabel="grasp success rate (5 N grasps)", ylim=(0, 1.25))
+    ax.legend(fontsize=8, ncols=3, loc="upper center")
+    return _finish(fig, [], "Fig. 10: weighted blocks, success before and after adaptation", note)
+
+
+TRAIN_PANELS = (
+    ("training loss", (("gnp", "train/loss", "GNP loss (BCE + KL)"), ("gnp", "train/bce", "GNP BCE"),
+                       ("gnp", "train/kl", "GNP KL"), ("observation", "train/bce", "observation model BCE"))),
+    ("validation BCE", (("gnp", "val/bce", "GNP"), ("observation", "val/bce", "observation model"))),
+    ("validation AP", (("gnp", "val/ap", "GNP"), ("gnp", "val/ap_prior", "GNP, z = 0 (prior)"),
+                       ("observation", "val/ap", "observation model (true dynamics)"))),
+)
+
+
+def training_curves(history: pd.DataFrame, note: str | None = None) -> plt.Figure:
+    """Per-epoch training loss, validation BCE and AP of the GNP and the observation model,
+    one row per family (`gnp.analysis.runs.training_history` rows)."""
+    fams = sorted(history["family"].unique()) or ["(no training runs)"]
+    fig, axes = plt.subplots(len(fams), len(TRAIN_PANELS), figsize=(4.5 * len(TRAIN_PANELS), 3.6 * len(fams)),
+                             squeeze=False, layout="constrained")
+    for row, fam in zip(axes, fams, strict=True):
+        for ax, (title, series) in zip(row, TRAIN_PANELS, strict=True):
+            for kind, metric, label in series:
+                rows = history[(history["family"] == fam) & (history["kind"] == kind)
+                               & (history["metric"] == metric)].sort_values("epoch")
+                if not rows.empty:
+                    _line(ax, rows["epoch"] + 1, rows["value"], label)
+            ax.set(title=f"{fam}: {title}", xlabel="epoch")
+            ax.xaxis.set_major_locator(ticker.MaxNLocator(integer=True))
+    return _finish(fig, axes.ravel(), "Training: GNP and particle-filter observation model", note)
+
+
+COMPARE_PANELS = (("ap_median", "average precision (median)"), ("success_f20", "grasp success ≤20 N"),
+                  ("success_f10", "grasp success ≤10 N"), ("minforce_success", "min-force task success"))
+
+
+def fig_compare(a: pd.DataFrame, b: pd.DataFrame, labels: tuple[str, str], point: str = "gnp-ig",
+                planner: str = "mc", note: str | None = None) -> plt.Figure:
+    """Two sweeps side by side: one point's AP (25–75 % band), grasp success and min-force
+    success per adaptation step, one colour per sweep and one line style per family."""
+    fig, axes = _axes(len(COMPARE_PANELS), width=4.0)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for (m, label), color in zip(((a, labels[0]), (b, labels[1])), colors, strict=False):
+        rows = m[(m["key"] == point) & (m["planner"] == planner)]
+        for fam in _families(rows):
+            r = rows[rows["family"] == fam].sort_values("step")
+            for ax, (col, _) in zip(axes, COMPARE_PANELS, strict=True):
+                line = _line(ax, r["step"], r[col], f"{label}: {fam}", color)
+                if col == "ap_median":
+                    ax.fill_between(r["step"], r["ap_q25"], r["ap_q75"], alpha=0.12, color=line.get_color())
+    for ax, (col, title) in zip(axes, COMPARE_PANELS, strict=True):
+        ax.set(title=title, xlabel="adaptation grasps")
+        if col != "ap_median":
+            ax.set_ylim(-0.03, 1.03)
+    return _finish(fig, axes, f"Comparison of two sweeps: {point}, {planner.upper()} planner", note)
+
+
+SWEEP_FIGURES = ("fig4_gnp_vs_pf.png", "fig5_pf_particles.png", "fig6_steps_to_success.png",
+                 "fig7_ig_vs_random.png", "fig8_planners.png", "fig9_pf_planning.png")
+
+
+def sweep_figures(metrics: pd.DataFrame, timings: pd.DataFrame, note: str | None = None) -> dict[str, plt.Figure]:
+    """Figures 4–9 by file name (`SWEEP_FIGURES`)."""
+    figures = (fig4_gnp_vs_pf(metrics, note), fig5_pf_particles(metrics, timings, note),
+               fig6_steps_to_success(metrics, note), fig7_ig_vs_random(metrics, note),
+               fig8_planners(metrics, note), fig9_pf_planning(metrics, note))
+    return dict(zip(SWEEP_FIGURES, figures, strict=True))
+
+
+def save(fig: plt.Figure, path: Path) -> Path:
+    """Write `fig` as a PNG and close it."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
 def save_all(metrics: pd.DataFrame, timings: pd.DataFrame, out: Path, note: str | None = None) -> list[Path]:
     """Write figures 4–9 as PNGs into `out`; returns their paths."""
-    out.mkdir(parents=True, exist_ok=True)
-    figures = {
-        "fig4_gnp_vs_pf.png": fig4_gnp_vs_pf(metrics, note),
-        "fig5_pf_particles.png": fig5_pf_particles(metrics, timings, note),
-        "fig6_steps_to_success.png": fig6_steps_to_success(metrics, note),
-        "fig7_ig_vs_random.png": fig7_ig_vs_random(metrics, note),
-        "fig8_planners.png": fig8_planners(metrics, note),
-        "fig9_pf_planning.png": fig9_pf_planning(metrics, note),
-    }
-    paths = []
-    for name, fig in figures.items():
-        path = out / name
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
-    return paths
+    return [save(fig, Path(out) / name) for name, fig in sweep_figures(metrics, timings, note).items()]
