@@ -16,12 +16,11 @@ from torch import Tensor
 from gnp.inference.amortized import AmortizedBelief, gaussian_entropy
 
 
-@torch.no_grad()
+@torch.inference_mode()
 def posterior_entropies(belief: AmortizedBelief, candidates: Tensor) -> Tensor:
     """H[q(z | D ∪ (a, y))] `[2, M]` (float64) for y = 0, 1 and every candidate a `[M, Dx]`."""
     model = belief.model
-    m = candidates.shape[0]
-    labels = torch.stack([torch.zeros(m), torch.ones(m)]).to(candidates.dtype)
+    labels = candidates.new_tensor([[0.0], [1.0]]).expand(2, candidates.shape[0])
     features = model.point_features(candidates.expand(2, *candidates.shape), labels)
     if belief.pooled is None:
         pooled = model.pool(features.unsqueeze(-2))
@@ -30,7 +29,7 @@ def posterior_entropies(belief: AmortizedBelief, candidates: Tensor) -> Tensor:
     return gaussian_entropy(model.head(pooled)[1])
 
 
-@torch.no_grad()
+@torch.inference_mode()
 def score(
     belief: AmortizedBelief, candidates: Tensor, n_samples: int = 32, method: str | None = None
 ) -> Tensor:
@@ -41,4 +40,4 @@ def score(
     belief.validate(candidates, "candidate pool")
     h = posterior_entropies(belief, candidates)
     p = belief.predict(candidates, method=method, n_samples=n_samples).to(torch.float64)
-    return belief.entropy() - ((1 - p) * h[0] + p * h[1])
+    return belief.entropy() - torch.lerp(h[0], h[1], p)

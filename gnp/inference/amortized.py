@@ -51,7 +51,7 @@ class AmortizedBelief(Belief):
         self._dx: int | None = None
         self._mu, self._sigma = self.model.prior(())
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def update(self, grasps: Tensor, labels: Tensor) -> None:
         n = self.validate(grasps)
         labels = check_labels(labels, n).to(grasps.dtype)
@@ -77,7 +77,7 @@ class AmortizedBelief(Belief):
     def entropy(self) -> float:
         return float(gaussian_entropy(self._sigma))
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def probabilities(self, params: Tensor, grasps: Tensor) -> Tensor:
         self.validate(grasps)
         return self.model.logits(self.model.grasp_features(grasps), params).sigmoid()

@@ -47,8 +47,13 @@ class Decoder(nn.Module):
         lead = torch.broadcast_shapes(h.shape[:-2], z.shape[:-2]).numel()
         chunk = max(1, max_elements // max(1, lead * h.shape[-2] * self._max_width))
         hg = h.unsqueeze(-3)
-        outs = [
-            self.rest(torch.relu_(hg + part.unsqueeze(-2))).squeeze(-1)
-            for part in hz.split(chunk, dim=-2)
-        ]
+        parts = (hz,) if chunk >= hz.shape[-2] else hz.split(chunk, dim=-2)
+        outs = [self._rest(torch.relu_(hg + part.unsqueeze(-2))) for part in parts]
         return outs[0] if len(outs) == 1 else torch.cat(outs, dim=-2)
+
+    def _rest(self, hidden: Tensor) -> Tensor:
+        """The layers after the first, `[..., H] -> [...]`; the one-unit output layer as a
+        matrix-vector product, which on a CPU is several times faster than `linear` with one
+        output column."""
+        out = self.rest[-1]
+        return self.rest[:-1](hidden) @ out.weight[0] + out.bias[0]

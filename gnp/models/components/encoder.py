@@ -56,15 +56,14 @@ class Encoder(nn.Module):
         return torch.maximum(pooled.unsqueeze(-2), new_features)
 
     def head(self, pooled: Tensor) -> tuple[Tensor, Tensor]:
-        """`[..., F] -> (mu, sigma)` `[..., d]`; sigma = 1e-4 + softplus; empty set -> N(0, I)."""
-        empty = torch.isneginf(pooled).all(dim=-1, keepdim=True)
-        out = self.head_mlp(torch.where(empty, torch.zeros_like(pooled), pooled))
-        mu, raw = out.chunk(2, dim=-1)
-        sigma = SIGMA_MIN + F.softplus(raw)
-        return (
-            torch.where(empty, torch.zeros_like(mu), mu),
-            torch.where(empty, torch.ones_like(sigma), sigma),
-        )
+        """`[..., F] -> (mu, sigma)` `[..., d]`; sigma = 1e-4 + softplus; empty set -> N(0, I).
+
+        A set is empty exactly when its pooled features are -inf, and then all of them are, so
+        the first feature decides (one cheap mask instead of a reduction over F).
+        """
+        empty = torch.isneginf(pooled[..., :1])
+        mu, raw = self.head_mlp(pooled.masked_fill(empty, 0.0)).chunk(2, dim=-1)
+        return mu.masked_fill(empty, 0.0), (SIGMA_MIN + F.softplus(raw)).masked_fill(empty, 1.0)
 
     def posterior(
         self, grasp_emb: Tensor, labels: Tensor, mask: Tensor | None = None
