@@ -1,4 +1,4 @@
-"""The `gnp` command line: generate, train, evaluate, sweep, pipeline, bench."""
+"""The `gnp` command line: generate, train, evaluate, sweep, pipeline, report, bench."""
 
 from __future__ import annotations
 
@@ -111,6 +111,23 @@ def _pipeline(args: argparse.Namespace) -> int:
     return 0
 
 
+def _report(args: argparse.Namespace) -> int:
+    from gnp.analysis.report import write_report
+    from gnp.analysis.runs import AnalysisError
+    from gnp.tracking import tracking_uri
+
+    try:
+        path = write_report(args.experiment, args.out, args.tracking_uri, args.sweep, args.ui)
+    except AnalysisError as e:
+        print(f"gnp report: error: {e}", file=sys.stderr)
+        return 2
+    print(f"report of experiment {args.experiment!r}: {path}")
+    print(f"  open   file://{path.resolve()}")
+    print(f"  links  assume mlflow ui on {args.ui}: .venv/bin/mlflow ui --backend-store-uri "
+          f"{tracking_uri(args.tracking_uri)}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="gnp", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -160,6 +177,15 @@ def build_parser() -> argparse.ArgumentParser:
     pipe.add_argument("--workers", type=int, default=None, help="processes (default: the config's)")
     pipe.add_argument("--tracking-uri", default=None, help="MLflow store (default sqlite:///mlflow.db)")
     pipe.set_defaults(func=_pipeline)
+
+    report = sub.add_parser("report", help="one self-contained HTML page of an experiment's results")
+    report.add_argument("experiment", help="MLflow experiment (the config's name, e.g. smoke)")
+    report.add_argument("--out", type=Path, default=Path("runs/reports"),
+                        help="folder of EXPERIMENT-report.html (default runs/reports)")
+    report.add_argument("--sweep", default=None, help="sweep id or run id (default: the newest finished)")
+    report.add_argument("--tracking-uri", default=None, help="MLflow store (default sqlite:///mlflow.db)")
+    report.add_argument("--ui", default="http://127.0.0.1:5000", help="mlflow ui address the links point to")
+    report.set_defaults(func=_report)
     return parser
 
 

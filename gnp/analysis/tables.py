@@ -13,12 +13,11 @@ def timing_summary(timings: pd.DataFrame) -> pd.DataFrame:
     for r in timings.sort_values(["family", "method", "pf_method", "n_particles"]).itertuples():
         pf = r.method == "pf"
         rows.append({"family": r.family, "belief": f"PF {r.pf_method}" if pf else "GNP",
-                     "particles": int(r.n_particles) if pf else None, "point": r.key,
+                     "particles": str(int(r.n_particles)) if pf else "", "point": r.key,
                      "updates": int(r.updates),
                      "wall ms": f"{1e3 * r.update_wall_mean:.3g} ± {1e3 * r.update_wall_std:.2g}",
                      "CPU ms": f"{1e3 * r.update_cpu_mean:.3g} ± {1e3 * r.update_cpu_std:.2g}"})
-    table = pd.DataFrame(rows, columns=["family", "belief", "particles", "point", "updates", "wall ms", "CPU ms"])
-    return table.astype({"particles": "Int64"})
+    return pd.DataFrame(rows, columns=["family", "belief", "particles", "point", "updates", "wall ms", "CPU ms"])
 
 
 def _last_step(m: pd.DataFrame) -> pd.DataFrame:
@@ -27,13 +26,93 @@ def _last_step(m: pd.DataFrame) -> pd.DataFrame:
 
 
 def compare_table(a: pd.DataFrame, b: pd.DataFrame, labels: tuple[str, str]) -> pd.DataFrame:
-    """Every (family, point, planner) of either sweep at its last step, with B − A differences."""
+    """Every (family, point, planner) of either sweep at its last step: each metric for A, B and B − A.
+
+    Indexed by (family, point, planner); columns are (metric, A / B / Δ).
+    """
     la, lb = labels
-    merged = _last_step(a).merge(_last_step(b), on=["family", "key", "planner"], how="outer",
-                                 suffixes=(f" [{la}]", f" [{lb}]"))
-    columns = ["family", "key", "planner", f"step [{la}]", f"step [{lb}]"]
+    keys = ["family", "key", "planner"]
+    merged = _last_step(a).merge(_last_step(b), on=keys, how="outer", suffixes=(" a", " b"))
+    columns = {("last step", la): merged["step a"], ("last step", lb): merged["step b"]}
     for name in COMPARE_METRICS:
-        merged[f"Δ {name}"] = merged[f"{name} [{lb}]"] - merged[f"{name} [{la}]"]
-        columns += [f"{name} [{la}]", f"{name} [{lb}]", f"Δ {name}"]
-    table = merged[columns].rename(columns={"key": "point"})
-    return table.sort_values(["family", "point", "planner"], ignore_index=True)
+        columns |= {(name, la): merged[f"{name} a"], (name, lb): merged[f"{name} b"],
+                    (name, "Δ"): merged[f"{name} b"] - merged[f"{name} a"]}
+    table = pd.DataFrame(columns)
+    table.index = pd.MultiIndex.from_frame(merged[keys].rename(columns={"key": "point"}))
+    return table.sort_index()
+
+
+def training_summary(runs: list) -> pd.DataFrame:
+    """One row per `train` run: epochs, best validation BCE and the held-out AP it was evaluated at."""
+    rows = []
+    for run in runs:
+        m, kind = run.data.metrics, run.data.tags.get("gnp.kind", "")
+        if kind == "gnp":
+            sizes = sorted(int(k.rsplit("_", 1)[1]) for k in m if k.startswith("eval/ap_ctx_"))
+            ap = ", ".join([f"{k} grasps: {m[f'eval/ap_ctx_{k}']:.3f}" for k in sizes]
+                           + ([f"z = 0: {m['eval/ap_z0']:.3f}"] if "eval/ap_z0" in m else []))
+        else:
+            ap = f"true dynamics: {m['eval/ap_dynamics']:.3f}" if "eval/ap_dynamics" in m else ""
+        rows.append({"family": run.data.tags.get("gnp.family", ""),
+                     "model": "GNP" if kind == "gnp" else "observation model",
+                     "epochs": int(m["epoch"]) + 1 if "epoch" in m else None,
+                     "best val BCE": m.get("best/val_bce"), "val AP": m.get("val/ap"),
+                     "validation AP by context size": ap})
+    return pd.DataFrame(rows, columns=["family", "model", "epochs", "best val BCE", "val AP",
+                                       "validation AP by context size"]).astype({"epochs": "Int64"})
+
+
+METRIC_NAMES = {"ap_median": "AP median", "success_f20": "success ≤20 N", "success_f10": "success ≤10 N",
+                "minforce_success": "min-force success", "minforce_regret": "min-force regret"}
+
+
+def point_summary(metrics: pd.DataFrame, points: pd.DataFrame) -> pd.DataFrame:
+    """One row per `evaluate` run (point × planner) with its metrics at the last adaptation step."""
+    last = _last_step(metrics).rename(columns={"key": "point"})
+    table = points[["run_id", "run_name", "family", "point", "planner", "method", "strategy",
+                    "n_particles"]].merge(last, on=["family", "point", "planner"], how="left")
+    table["N"] = [n if m == "pf" else "" for m, n in zip(table["method"], table["n_particles"], strict=True)]
+    table = table.rename(columns={"step": "last step", **METRIC_NAMES})
+    return table[["run_id", "run_name", "family", "method", "strategy", "N", "planner", "last step",
+                  *METRIC_NAMES.values()]]
+
+
+def demo_table(demo: pd.DataFrame) -> pd.DataFrame:
+    """The Fig. 10 table with readable headers."""
+    names = {"block": "block", "mass_g": "mass (g)", "dims_cm": "sides (cm)", "com_cm": "CoM (cm)",
+             "stable_fraction_5N": "stable at 5 N", "success_at0_geometry": "@0 geometry only",
+             "success_at0_gnp": "@0 GNP", "paper_at0": "paper robot @0", "paper_at10": "paper robot @10"}
+    return demo.rename(columns=lambda c: names.get(c, c.replace("success_at", "@").replace("_gnp", " GNP (IG)")))
+
+
+def headline(metrics: pd.DataFrame, timings: pd.DataFrame) -> pd.DataFrame:
+    """The sweep in one column per family: GNP (IG, Monte Carlo) before and after adaptation, the
+    largest IBIS particle filter, and what one belief update costs each (rows: the quantities)."""
+    rows = []
+    mc = metrics[metrics["planner"] == "mc"]
+    for fam in sorted(mc["family"].unique()):
+        gnp = mc[(mc["family"] == fam) & (mc["key"] == "gnp-ig")].sort_values("step")
+        pf = mc[(mc["family"] == fam) & (mc["method"] == "pf") & (mc["pf_method"] == "ibis")]
+        row = {"family": fam}
+        if not gnp.empty:
+            first, last = gnp.iloc[0], gnp.iloc[-1]
+            t = int(last["step"])
+            row |= {f"GNP AP @{int(first['step'])}": first["ap_median"], f"GNP AP @{t}": last["ap_median"],
+                    f"success ≤20 N @{t}": last["success_f20"], f"success ≤10 N @{t}": last["success_f10"],
+                    f"min-force success @{t}": last["minforce_success"]}
+        if not pf.empty:
+            n = int(pf["n_particles"].max())
+            last = pf[pf["n_particles"] == n].sort_values("step").iloc[-1]
+            row[f"PF ibis N={n} AP @{int(last['step'])}"] = last["ap_median"]
+        tf = timings[timings["family"] == fam]
+        g = tf[tf["method"] == "gnp"]
+        if not g.empty:
+            row["GNP update (CPU ms)"] = 1e3 * g["update_cpu_mean"].mean()
+        p = tf[(tf["method"] == "pf") & (tf["pf_method"] == "ibis")]
+        if not p.empty:
+            n = int(p["n_particles"].max())
+            row[f"PF ibis N={n} update (CPU ms)"] = 1e3 * p.loc[p["n_particles"] == n, "update_cpu_mean"].mean()
+        rows.append(row)
+    table = pd.DataFrame(rows).set_index("family").T
+    table.columns.name = table.index.name = None
+    return table
