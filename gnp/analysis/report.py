@@ -110,11 +110,11 @@ def render(exp: Experiment, ui: str = DEFAULT_UI) -> str:
     def link(run_id: str | None, text: str) -> str:
         return _a(ui_link(ui, exp.experiment_id, run_id), text)
 
-    parts = [f"<h1>gnp report: <code>{html.escape(exp.name)}</code></h1>",
-             f'<p class="meta">{link(None, f"MLflow experiment {exp.experiment_id}")} in '
-             f"<code>{html.escape(exp.tracking_uri)}</code> · sweep <code>{html.escape(s.sweep_id)}</code> "
-             f"({link(s.run_id, 'run ' + s.run_id[:8])}, {html.escape(s.run.info.status.lower())}) · "
-             f"{html.escape(s.note)} · generated {datetime.now():%Y-%m-%d %H:%M}</p>",
+    meta = (f'<p class="meta">{link(None, f"MLflow experiment {exp.experiment_id}")} in '
+            f"<code>{html.escape(exp.tracking_uri)}</code> · sweep <code>{html.escape(s.sweep_id)}</code> "
+            f"({link(s.run_id, 'run ' + s.run_id[:8])}, {html.escape(s.run.info.status.lower())}) · "
+            f"{html.escape(s.note)} · generated {datetime.now():%Y-%m-%d %H:%M}</p>")
+    parts = [f"<h1>gnp report: <code>{html.escape(exp.name)}</code></h1>", meta,
              "<nav>" + "".join(f'<a href="#{k}">{v}</a>' for k, v in SECTIONS.items()) + "</nav>"]
 
     parts.append('<h2 id="glance">At a glance</h2>')
