@@ -16,7 +16,8 @@ grasps:
 features:
   global_points: 256
   local_points: 64
-workers: 2
+runner:
+  workers: 2
 objects_per_chunk: 10
 evaluation:
   n_steps: 25

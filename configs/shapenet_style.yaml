@@ -15,4 +15,5 @@ grasps:
 features:
   global_points: 256
   local_points: 256
-workers: 2
+runner:
+  workers: 2

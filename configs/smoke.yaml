@@ -19,7 +19,8 @@ grasps:
 features:
   global_points: 64
   local_points: 16
-workers: 2
+runner:
+  workers: 2
 evaluation:
   n_steps: 5
   steps: [0, 1, 2, 5]

@@ -1,7 +1,7 @@
 """Flow: generate a dataset — check inputs, label chunks on a process pool, consolidate, track.
 
-Chunks run as Prefect tasks on a `ProcessPoolTaskRunner` (PyBullet holds the GIL), each retried
-on failure. A chunk that is already on disk and intact is reused, so a rerun of a killed run
+Chunks run as Prefect tasks on the config's task runner (`gnp.runtime.task_runner`: a process
+pool or a Dask cluster; PyBullet holds the GIL), each retried on failure. A chunk that is already on disk and intact is reused, so a rerun of a killed run
 resumes where it stopped and a rerun of a finished one does no simulation at all.
 """
 
@@ -15,12 +15,12 @@ import mlflow
 import pandas as pd
 from prefect import flow, get_run_logger, task
 from prefect.futures import as_completed
-from prefect.task_runners import ProcessPoolTaskRunner
 
 from gnp.config import Config
 from gnp.data import generate as gen
 from gnp.data import store
 from gnp.data.objects import ObjectSpec
+from gnp.runtime import task_runner
 from gnp.tracking import flatten, start_run
 
 
@@ -87,8 +87,8 @@ def generate_flow(cfg: Config, out: Path | None = None, tracking_uri: str | None
 
 def generate(cfg: Config, out: Path | None = None, workers: int | None = None,
              tracking_uri: str | None = None) -> Path:
-    """Run the generate flow with `workers` processes (default: the config's)."""
-    runner = ProcessPoolTaskRunner(max_workers=workers or cfg.workers)
+    """Run the generate flow on the config's runner, with `workers` processes if given."""
+    runner = task_runner(cfg.runner, workers)
     return generate_flow.with_options(task_runner=runner)(cfg, out, tracking_uri)
 
 

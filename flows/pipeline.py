@@ -9,7 +9,6 @@ from __future__ import annotations
 from pathlib import Path
 
 from prefect import flow, get_run_logger
-from prefect.task_runners import ProcessPoolTaskRunner
 
 from flows.generate import generate_flow
 from flows.sweep import sweep_flow
@@ -18,6 +17,7 @@ from gnp.config import Config
 from gnp.models.bundle import save_bundle
 from gnp.models.modules import GNPModule, ObservationModule
 from gnp.models.training import TrainResult
+from gnp.runtime import task_runner
 from gnp.tracking import tracking_uri as resolve_uri
 
 
@@ -38,12 +38,12 @@ def bundles(results: list[TrainResult]) -> dict[str, Path]:
 def pipeline_flow(cfg: Config, tracking_uri: str | None = None, workers: int | None = None) -> dict:
     """Run every stage of `cfg`; returns where the dataset, models and sweep results are."""
     logger = get_run_logger()
-    pool = ProcessPoolTaskRunner(max_workers=workers or cfg.workers)
-    dataset = generate_flow.with_options(task_runner=pool)(cfg, None, tracking_uri)
+    dataset = generate_flow.with_options(task_runner=task_runner(cfg.runner, workers))(
+        cfg, None, tracking_uri)
     trained = train_flow(cfg, dataset, tracking_uri)
     models = bundles(trained)
-    pool = ProcessPoolTaskRunner(max_workers=workers or cfg.workers)
-    result = sweep_flow.with_options(task_runner=pool)(cfg, dataset, models, None, tracking_uri)
+    result = sweep_flow.with_options(task_runner=task_runner(cfg.runner, workers))(
+        cfg, dataset, models, None, tracking_uri)
     uri = resolve_uri(tracking_uri)
     report = {"dataset": str(dataset), "models": {k: str(v) for k, v in models.items()},
               "sweep": result["sweep_root"], "figures": result["figures"],

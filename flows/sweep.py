@@ -1,6 +1,6 @@
 """Flow: the sweep — every point of the config on the test objects, tracked and plotted.
 
-Points run as Prefect tasks on a process pool; each writes its per-object records to the sweep
+Points run as Prefect tasks on the config's task runner (a process pool or a Dask cluster); each writes its per-object records to the sweep
 folder, so a rerun skips finished points. MLflow gets one parent run (stage `sweep`, figures and
 tables as artifacts) and one child run per point and planner (stage `evaluate`, SPEC §8 params,
 step metrics, per-object parquet), also skipped on a rerun when already logged.
@@ -19,7 +19,6 @@ from mlflow.entities import Metric
 from mlflow.utils.mlflow_tags import MLFLOW_PARENT_RUN_ID, MLFLOW_RUN_NAME
 from prefect import flow, get_run_logger, task
 from prefect.futures import wait
-from prefect.task_runners import ProcessPoolTaskRunner
 
 from gnp.analysis.figures import save_all
 from gnp.config import Config
@@ -28,6 +27,8 @@ from gnp.evaluation.demo import run_demo
 from gnp.evaluation.sweep import REPLAY_SOURCE, SweepStore, metrics_table, point_params, points, timing_table
 from gnp.data.store import sha256
 from gnp.models.bundle import load_bundle
+from gnp.runtime import task_runner
+from gnp.tracking import experiment_id as get_experiment_id
 from gnp.tracking import tracking_uri as resolve_uri
 
 STEP_METRICS = ("ap_median", "ap_q25", "ap_q75", "success_f20", "success_f15", "success_f10",
@@ -131,8 +132,7 @@ def sweep_flow(cfg: Config, dataset_root: Path, models: dict[str, Path], out: Pa
     timings = timing_table(results)
     mlflow.set_tracking_uri(resolve_uri(tracking_uri))
     client = mlflow.MlflowClient()
-    experiment = client.get_experiment_by_name(cfg.name)
-    experiment_id = experiment.experiment_id if experiment else client.create_experiment(cfg.name)
+    experiment_id = get_experiment_id(client, cfg.name)
     parent = _parent_run(client, experiment_id, cfg, sid)
     for fam, method in todo:
         _log_point(client, experiment_id, parent, cfg, fam, method, store.path(fam, method), metrics)
@@ -165,6 +165,6 @@ def sweep_flow(cfg: Config, dataset_root: Path, models: dict[str, Path], out: Pa
 
 def sweep(cfg: Config, dataset_root: Path, models: dict[str, Path], out: Path | None = None,
           workers: int | None = None, tracking_uri: str | None = None) -> dict:
-    """Run the sweep flow with `workers` processes (default: the config's)."""
-    runner_ = ProcessPoolTaskRunner(max_workers=workers or cfg.workers)
+    """Run the sweep flow on the config's runner, with `workers` processes if given."""
+    runner_ = task_runner(cfg.runner, workers)
     return sweep_flow.with_options(task_runner=runner_)(cfg, dataset_root, models, out, tracking_uri)

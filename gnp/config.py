@@ -15,7 +15,7 @@ from typing import Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from gnp.models.config import ModelConfig, TrainConfig
+from gnp.models.config import RUNTIME_TRAIN_FIELDS, ModelConfig, TrainConfig
 
 Range = tuple[float, float]
 
@@ -151,8 +151,26 @@ class EvaluationConfig(_Strict):
         return self
 
 
-RUNTIME_FIELDS = {"workers", "objects_per_chunk"}
-"""Fields that change how work is run, never what it produces: left out of hashes."""
+class RunnerConfig(_Strict):
+    """Where generation chunks and sweep points run (`gnp.runtime.task_runner`)."""
+
+    kind: Literal["process", "dask"] = "process"
+    """`process`: a local process pool; `dask`: a Dask cluster (needs `pip install gnp[cluster]`)."""
+    workers: int = Field(default=1, ge=1)
+    """Processes of the local pool, or of the Dask `LocalCluster` started for each flow."""
+    address: str | None = Field(default=None, min_length=1)
+    """Scheduler of a running Dask cluster (`tcp://127.0.0.1:8786`) instead of a LocalCluster."""
+
+    @model_validator(mode="after")
+    def _address(self) -> RunnerConfig:
+        if self.address is not None and self.kind != "dask":
+            raise ValueError(f"address: a scheduler address needs kind 'dask', not {self.kind!r}")
+        return self
+
+
+RUNTIME_FIELDS: dict[str, object] = {"runner": True, "objects_per_chunk": True,
+                                     "train": {f: True for f in RUNTIME_TRAIN_FIELDS}}
+"""Fields that change how or where work runs, never what it produces: left out of hashes."""
 
 
 DATA_FIELDS = {"seed", "families", "dynamics", "grasps", "label", "features"}
@@ -172,8 +190,15 @@ class Config(_Strict):
     model: ModelConfig = ModelConfig()
     train: TrainConfig = TrainConfig()
     evaluation: EvaluationConfig = EvaluationConfig()
-    workers: int = Field(default=1, ge=1)
+    runner: RunnerConfig = RunnerConfig()
     objects_per_chunk: int = Field(default=10, ge=1)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _moved(cls, data: object) -> object:
+        if isinstance(data, dict) and "workers" in data:
+            raise ValueError("workers: moved to runner.workers (runner: {workers: N})")
+        return data
 
     @model_validator(mode="after")
     def _families(self) -> Config:

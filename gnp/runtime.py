@@ -1,4 +1,5 @@
-"""Process-wide defaults for Prefect and MLflow, set before either is imported.
+"""Process-wide defaults for Prefect and MLflow, set before either is imported, and the task
+runner a config asks for.
 
 Prefect starts a temporary local server on first use and needs a writable home; MLflow's
 telemetry is off. Values already in the environment win.
@@ -10,6 +11,12 @@ import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from prefect.task_runners import TaskRunner
+
+    from gnp.config import RunnerConfig
 
 DEFAULTS = {
     "PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS": "120",
@@ -54,3 +61,29 @@ def prefect_server() -> Iterator[str | None]:
         EventsWorker.drain_all(timeout=5)
         del os.environ["PREFECT_API_URL"]
         server.stop()
+
+
+def task_runner(runner: RunnerConfig, workers: int | None = None) -> TaskRunner:
+    """The Prefect task runner of a config's `runner` section; `workers` overrides its count.
+
+    `process`: a pool of `workers` processes. `dask`: the cluster at `address`, or a
+    `LocalCluster` of `workers` single-threaded processes on 127.0.0.1 (PyBullet holds the GIL),
+    started and closed with the flow that uses it.
+    """
+    n = workers or runner.workers
+    if runner.kind == "process":
+        from prefect.task_runners import ProcessPoolTaskRunner
+
+        return ProcessPoolTaskRunner(max_workers=n)
+    try:
+        from prefect_dask import DaskTaskRunner
+    except ImportError:
+        from gnp.config import ConfigError
+
+        raise ConfigError("runner.kind 'dask' needs prefect-dask and distributed: "
+                          "pip install 'gnp[cluster]'") from None
+    if runner.address is not None:
+        return DaskTaskRunner(address=runner.address)
+    return DaskTaskRunner(cluster_class="distributed.LocalCluster", cluster_kwargs={
+        "n_workers": n, "threads_per_worker": 1, "processes": True, "host": "127.0.0.1",
+        "dashboard_address": None})

@@ -40,7 +40,8 @@ NAN, INF = float("nan"), float("inf")
 FIELDS: dict[tuple, tuple] = {
     ("name",): ("str", None),
     ("seed",): ("int", None),
-    ("workers",): ("count", 1),
+    ("runner", "kind"): ("enum", ("process", "dask")),
+    ("runner", "workers"): ("count", 1),
     ("objects_per_chunk",): ("count", 1),
     ("families", 0, "name"): ("enum", ("boxes", "shapenet_style", "meshes")),
     ("families", 0, "train_geometries"): ("count", 0),
@@ -80,7 +81,7 @@ FIELDS: dict[tuple, tuple] = {
 REQUIRED = [("name",), ("families",), ("families", 0, "name"),
             ("families", 0, "train_geometries"), ("families", 0, "test_geometries")]
 SECTIONS = [(), ("families", 0), ("dynamics",), ("grasps",), ("label",), ("features",),
-            ("model",), ("train",), ("evaluation",)]
+            ("model",), ("train",), ("evaluation",), ("runner",)]
 
 
 def dotted(path: tuple) -> str:

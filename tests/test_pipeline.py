@@ -10,7 +10,7 @@ import pytest
 from gnp.config import Config
 
 TINY = {
-    "name": "tiny-pipeline", "seed": 1, "objects_per_chunk": 3, "workers": 2,
+    "name": "tiny-pipeline", "seed": 1, "objects_per_chunk": 3, "runner": {"workers": 2},
     "families": [{"name": "boxes", "train_geometries": 4, "test_geometries": 2,
                   "dynamics_per_geometry": 1}],
     "grasps": {"train_per_object": 8, "val_per_object": 3, "eval_per_object": 8, "pool_per_object": 6},

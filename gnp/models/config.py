@@ -58,6 +58,10 @@ class TrainConfig(_Strict):
     accelerator: str = "cpu"
     """Any accelerator name Lightning accepts ("cpu", "gpu", "cuda", "mps", "auto")."""
     devices: int | str = 1
+    """Devices per training (Lightning's `devices`); more than one trains in a subprocess that
+    runs every rank (`gnp.models.launch`), e.g. `devices: 2` with `accelerator: cpu`."""
+    strategy: str = "auto"
+    """Lightning's strategy ("auto", "ddp", "fsdp", ...); "auto" is DDP on several devices."""
     num_workers: int = Field(default=0, ge=0)
     """DataLoader worker processes."""
     threads: int | None = Field(default=None, ge=1)
@@ -75,5 +79,5 @@ class TrainConfig(_Strict):
         return self
 
 
-RUNTIME_TRAIN_FIELDS = frozenset({"accelerator", "devices", "num_workers", "threads"})
+RUNTIME_TRAIN_FIELDS = frozenset({"accelerator", "devices", "strategy", "num_workers", "threads"})
 """TrainConfig fields that change where and how fast training runs, not the model it gives."""

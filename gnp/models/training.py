@@ -281,8 +281,7 @@ def _logger(cfg: Config, kind: Kind, family: str, manifest: dict, root: Path, ou
         tags["gnp.dataset_run_id"] = dataset_run
     if previous is not None:
         tags["gnp.resumed_from"] = previous.info.run_id
-    if client.get_experiment_by_name(cfg.name) is None:
-        client.create_experiment(cfg.name)
+    tracking.experiment_id(client, cfg.name)
     return MLFlowLogger(experiment_name=cfg.name, run_name=f"train-{family}-{kind}",
                         tracking_uri=uri, tags=tags), True
 
