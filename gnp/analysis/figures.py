@@ -10,6 +10,7 @@ matplotlib Figure; `save_all` writes figures 4–9 as PNGs.
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -45,11 +46,23 @@ def _line(ax, x, y, label: str, color=None, **kw):
     return line
 
 
-def _ap_band(ax, rows: pd.DataFrame, label: str, color=None) -> None:
+def _ap_band(ax, rows: pd.DataFrame, label: str, color=None, band: bool = True) -> None:
     if rows.empty:
         return
     line = _line(ax, rows["step"], rows["ap_median"], label, color)
-    ax.fill_between(rows["step"], rows["ap_q25"], rows["ap_q75"], alpha=0.15, color=line.get_color())
+    if band:
+        ax.fill_between(rows["step"], rows["ap_q25"], rows["ap_q75"], alpha=0.15, color=line.get_color())
+
+
+def _rate_limits(ax, min_span: float = 0.25) -> None:
+    """Autoscaled limits of a rate axis, kept inside [0, 1] and at least `min_span` tall, so that
+    differences are visible and a flat line does not look like noise."""
+    lo, hi = ax.get_ylim()
+    if hi - lo < min_span:
+        mid = 0.5 * (lo + hi)
+        lo, hi = mid - min_span / 2, mid + min_span / 2
+    lo, hi = max(lo, -0.03), min(hi, 1.03)
+    ax.set_ylim(lo, max(hi, lo + min_span))
 
 
 def _finish(fig, axes, title: str, note: str | None) -> plt.Figure:
@@ -59,7 +72,9 @@ def _finish(fig, axes, title: str, note: str | None) -> plt.Figure:
             ax.xaxis.set_major_locator(ticker.MaxNLocator(integer=True))
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=9)
-    fig.suptitle(title + (f"\n{note}" if note else ""), fontsize=11)
+    width = int(fig.get_figwidth() * 11)  # characters of an 11 pt title per inch, about
+    lines = [title] + (textwrap.wrap(note, width) if note else [])
+    fig.suptitle("\n".join(lines), fontsize=11)
     return fig
 
 
@@ -88,12 +103,14 @@ def fig5_pf_particles(m: pd.DataFrame, timings: pd.DataFrame, note: str | None =
     """Left: PF AP per step for each particle count; right: update time vs N against the GNP."""
     fig, (left, right) = _axes(2)
     mc = m[(m["planner"] == "mc") & (m["family"] == _families(m)[0])]
-    for n in sorted(mc.loc[mc["method"] == "pf", "n_particles"].unique()):
+    counts = sorted(mc.loc[mc["method"] == "pf", "n_particles"].unique())
+    for n in counts:  # bands of the largest N and the GNP only: more would hide each other
         rows = mc[(mc["method"] == "pf") & (mc["n_particles"] == n) & (mc["pf_method"] == "ibis")
                   & (mc["replay"])].sort_values("step")
-        _ap_band(left, rows, f"PF N={n}")
+        _ap_band(left, rows, f"PF N={n}", band=n == counts[-1])
     _ap_band(left, _select(mc, method="gnp", strategy="ig"), "GNP", color="k")
-    left.set(xlabel="adaptation grasps", ylabel="average precision", title="AP vs particles (ibis)")
+    left.set(xlabel="adaptation grasps", ylabel="average precision",
+             title="AP vs particles (ibis; bands: largest N, GNP)")
     for pf_method, marker in (("sis", "s"), ("ibis", "o")):
         rows = timings[(timings["method"] == "pf") & (timings["pf_method"] == pf_method)]
         rows = rows.groupby("n_particles", as_index=False).first().sort_values("n_particles")
@@ -178,8 +195,8 @@ def _minforce(m: pd.DataFrame, groups: list[tuple[str, pd.DataFrame]], title: st
         rows = rows.sort_values("step")
         _line(succ, rows["step"], rows["minforce_success"], label)
         _line(regret, rows["step"], rows["minforce_regret"], label)
-    succ.set(xlabel="adaptation grasps", ylabel="task success rate", title="min-force task: success",
-             ylim=(-0.03, 1.03))
+    succ.set(xlabel="adaptation grasps", ylabel="task success rate", title="min-force task: success")
+    _rate_limits(succ)
     regret.set(xlabel="adaptation grasps", ylabel="normalised regret (successful grasps)",
                title="min-force task: regret")
     regret.set_ylim(bottom=-0.02)
@@ -282,7 +299,7 @@ def fig_compare(a: pd.DataFrame, b: pd.DataFrame, labels: tuple[str, str], point
     for ax, (col, title) in zip(axes, COMPARE_PANELS, strict=True):
         ax.set(title=title, xlabel="adaptation grasps")
         if col != "ap_median":
-            ax.set_ylim(-0.03, 1.03)
+            _rate_limits(ax)
     return _finish(fig, axes, f"Comparison of two sweeps: {point}, {planner.upper()} planner", note)
 
 

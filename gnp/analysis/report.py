@@ -148,7 +148,7 @@ def render(exp: Experiment, ui: str = DEFAULT_UI) -> str:
                              "and the particle-filter observation model."))
         summary = tables.training_summary(exp.train_runs)
         summary.insert(0, "run", [link(r.info.run_id, r.info.run_name or r.info.run_id) for r in exp.train_runs])
-        parts.append(_table(summary, escape=False))
+        parts.append(_table(summary, escape=False, nowrap=False))
     else:
         parts.append("<p><em>no training runs in this experiment (the sweep used models trained "
                      "elsewhere)</em></p>")

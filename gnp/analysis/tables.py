@@ -7,6 +7,12 @@ import pandas as pd
 COMPARE_METRICS = ("ap_median", "success_f20", "success_f10", "minforce_success", "minforce_regret")
 
 
+def _ms(seconds: float) -> str:
+    """Milliseconds to three significant digits, never in scientific notation."""
+    ms = 1e3 * seconds
+    return f"{ms:.0f}" if abs(ms) >= 100 else f"{ms:.3g}"
+
+
 def timing_summary(timings: pd.DataFrame) -> pd.DataFrame:
     """One row per belief (GNP, PF method × N): updates timed, wall and CPU ms per update (mean ± std)."""
     rows = []
@@ -15,8 +21,8 @@ def timing_summary(timings: pd.DataFrame) -> pd.DataFrame:
         rows.append({"family": r.family, "belief": f"PF {r.pf_method}" if pf else "GNP",
                      "particles": str(int(r.n_particles)) if pf else "", "point": r.key,
                      "updates": int(r.updates),
-                     "wall ms": f"{1e3 * r.update_wall_mean:.3g} ± {1e3 * r.update_wall_std:.2g}",
-                     "CPU ms": f"{1e3 * r.update_cpu_mean:.3g} ± {1e3 * r.update_cpu_std:.2g}"})
+                     "wall ms": f"{_ms(r.update_wall_mean)} ± {_ms(r.update_wall_std)}",
+                     "CPU ms": f"{_ms(r.update_cpu_mean)} ± {_ms(r.update_cpu_std)}"})
     return pd.DataFrame(rows, columns=["family", "belief", "particles", "point", "updates", "wall ms", "CPU ms"])
 
 
@@ -49,17 +55,17 @@ def training_summary(runs: list) -> pd.DataFrame:
         m, kind = run.data.metrics, run.data.tags.get("gnp.kind", "")
         if kind == "gnp":
             sizes = sorted(int(k.rsplit("_", 1)[1]) for k in m if k.startswith("eval/ap_ctx_"))
-            ap = ", ".join([f"{k} grasps: {m[f'eval/ap_ctx_{k}']:.3f}" for k in sizes]
-                           + ([f"z = 0: {m['eval/ap_z0']:.3f}"] if "eval/ap_z0" in m else []))
+            ap = ", ".join([f"t={k}: {m[f'eval/ap_ctx_{k}']:.3f}" for k in sizes]
+                           + ([f"z=0: {m['eval/ap_z0']:.3f}"] if "eval/ap_z0" in m else []))
         else:
             ap = f"true dynamics: {m['eval/ap_dynamics']:.3f}" if "eval/ap_dynamics" in m else ""
         rows.append({"family": run.data.tags.get("gnp.family", ""),
                      "model": "GNP" if kind == "gnp" else "observation model",
                      "epochs": int(m["epoch"]) + 1 if "epoch" in m else None,
                      "best val BCE": m.get("best/val_bce"), "val AP": m.get("val/ap"),
-                     "validation AP by context size": ap})
+                     "validation AP (t context grasps)": ap})
     return pd.DataFrame(rows, columns=["family", "model", "epochs", "best val BCE", "val AP",
-                                       "validation AP by context size"]).astype({"epochs": "Int64"})
+                                       "validation AP (t context grasps)"]).astype({"epochs": "Int64"})
 
 
 METRIC_NAMES = {"ap_median": "AP median", "success_f20": "success ≤20 N", "success_f10": "success ≤10 N",
