@@ -1,13 +1,16 @@
-"""Shared fixtures: one Prefect test server per session, a fresh MLflow SQLite store per test."""
+"""Shared fixtures: one Prefect test server per session, a fresh MLflow SQLite store per test, and
+one run of the tiny pipeline per session for the tests that read its results."""
 
 from __future__ import annotations
 
 import os
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
+from gnp.config import Config
 from gnp.runtime import configure_environment
 
 configure_environment(Path(tempfile.mkdtemp(prefix="gnp-prefect-home-")))
@@ -41,3 +44,29 @@ def one_thread():
 @pytest.fixture
 def tracking_uri(tmp_path: Path) -> str:
     return f"sqlite:///{tmp_path / 'mlflow.db'}"
+
+
+@dataclass(frozen=True)
+class TinyPipeline:
+    """What one run of the pipeline on the tiny config left: its folder, MLflow store and report."""
+
+    work: Path
+    tracking_uri: str
+    config: Config
+    report: dict
+
+
+@pytest.fixture(scope="session")
+def tiny_pipeline(prefect_harness, tmp_path_factory) -> TinyPipeline:
+    """The whole pipeline once per session on `test_pipeline.TINY`, in a folder of its own (cwd
+    during the run, so data/, runs/ and mlruns/ land there) with its own SQLite store."""
+    from flows.pipeline import pipeline
+    from test_pipeline import TINY
+
+    work = tmp_path_factory.mktemp("tiny-pipeline")
+    uri = f"sqlite:///{work / 'mlflow.db'}"
+    cfg = Config.model_validate(TINY)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.chdir(work)
+        report = pipeline(cfg, tracking_uri=uri)
+    return TinyPipeline(work, uri, cfg, report)
