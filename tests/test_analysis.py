@@ -25,16 +25,18 @@ PNG = b"\x89PNG\r\n\x1a\n"
 @pytest.fixture(scope="module")
 def two_sweeps(tiny_pipeline):
     """The tiny pipeline plus a second sweep, in experiment `tiny-compare`, of the same models with
-    a smaller candidate pool, GNP points only and no demo (what `gnp evaluate` runs)."""
+    a smaller candidate pool: the GNP with information gain and the Monte Carlo planner only, no
+    demo (a sweep without particle filters, as `gnp evaluate` runs)."""
     from flows.sweep import sweep
 
     t = tiny_pipeline
-    ev = t.config.evaluation.model_copy(update={"pool_size": 2, "particle_counts": (), "demo": False})
+    ev = t.config.evaluation.model_copy(update={"pool_size": 2, "strategies": ("ig",), "planners": ("mc",),
+                                                "particle_counts": (), "demo": False})
     cfg = t.config.model_copy(update={"name": COMPARE, "evaluation": ev})
     models = {fam: Path(p) for fam, p in t.report["models"].items()}
     with pytest.MonkeyPatch.context() as mp:
         mp.chdir(t.work)
-        sweep(cfg, t.work / t.report["dataset"], models, out=t.work / "runs" / "compare-sweep",
+        sweep(cfg, t.work / t.report["dataset"], models, out=t.work / "runs" / "compare-sweep", workers=1,
               tracking_uri=t.tracking_uri)
     return t
 
@@ -86,7 +88,7 @@ def test_notebook_runs_headless_and_writes_every_figure(two_sweeps, tmp_path, mo
     shown = sum("image/png" in o.get("data", {}) for c in nb.cells for o in c.get("outputs", []))
     assert shown == len(expected)
     comparison = pd.read_csv(out / "comparison.csv", header=[0, 1], index_col=[0, 1, 2])
-    assert ("ap_median", "Δ") in comparison.columns and len(comparison) == 8
+    assert ("ap_median", "Δ") in comparison.columns and len(comparison) == 8  # every point of either
 
 
 def _images(page: str) -> dict[str, bytes]:
@@ -114,17 +116,13 @@ def test_report_has_every_figure_table_and_run_link(two_sweeps, tmp_path):
         assert f'href="http://127.0.0.1:5000/#/experiments/{exp_id}/runs/{run_id}"' in page
 
 
-def test_report_of_an_experiment_trained_elsewhere(two_sweeps, tmp_path):
-    page = write_report(COMPARE, tmp_path, two_sweeps.tracking_uri).read_text()
+def test_cli_report_of_an_experiment_trained_elsewhere(two_sweeps, tmp_path, capsys):
+    assert main(["report", COMPARE, "--out", str(tmp_path), "--tracking-uri", two_sweeps.tracking_uri]) == 0
+    path = tmp_path / f"{COMPARE}-report.html"
+    assert f"file://{path}" in capsys.readouterr().out
+    page = path.read_text()
     assert "no training runs in this experiment" in page and "no demo in this sweep" in page
     assert len(_images(page)) == len(SWEEP_FIGURES)  # figures of a sweep without particle filters
-
-
-def test_cli_report_prints_where_the_report_is(two_sweeps, tmp_path, capsys):
-    t = two_sweeps
-    assert main(["report", t.config.name, "--out", str(tmp_path), "--tracking-uri", t.tracking_uri]) == 0
-    path = tmp_path / f"{t.config.name}-report.html"
-    assert path.is_file() and f"file://{path}" in capsys.readouterr().out
 
 
 def test_cli_report_names_a_missing_experiment(two_sweeps, tmp_path, capsys):
