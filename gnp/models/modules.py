@@ -3,7 +3,8 @@
 Batches are dicts of tensors with a fixed context size per batch (no masks): `object_cloud`,
 `context_grasps/_local/_labels`, `target_grasps/_local/_labels`, `dynamics`. Metrics are logged per
 epoch: `train/loss`, `train/bce`, `train/kl`, `train/kl_weight`, `val/bce`, `val/accuracy`,
-`val/ap` and, for the GNP, `val/ap_prior` (z = 0, a latent-free reference).
+`val/ap` and, for the GNP, `val/ap_prior` (z = 0, a latent-free reference); averaged over ranks
+when several devices train one model.
 """
 
 from __future__ import annotations
@@ -60,7 +61,7 @@ class _Module(L.LightningModule):
         bce = F.binary_cross_entropy_with_logits(logits, labels.to(logits.dtype))
         self.val_accuracy.update(probs, target)
         self.val_ap.update(probs, target)
-        self.log("val/bce", bce, on_epoch=True, batch_size=target.numel())
+        self.log("val/bce", bce, on_epoch=True, batch_size=target.numel(), sync_dist=True)
         self.log("val/accuracy", self.val_accuracy, on_epoch=True)
         self.log("val/ap", self.val_ap, on_epoch=True)
 
@@ -106,7 +107,7 @@ class GNPModule(_Module):
                 "train/loss": terms.loss, "train/bce": terms.bce, "train/kl": terms.kl,
                 "train/kl_weight": weight,
             },
-            on_step=False, on_epoch=True, batch_size=batch["object_cloud"].shape[0],
+            on_step=False, on_epoch=True, batch_size=batch["object_cloud"].shape[0], sync_dist=True,
         )
         return terms.loss
 
@@ -140,7 +141,7 @@ class ObservationModule(_Module):
         loss = observation_loss(self.model, batch)
         self.log_dict(
             {"train/loss": loss, "train/bce": loss},
-            on_step=False, on_epoch=True, batch_size=batch["object_cloud"].shape[0],
+            on_step=False, on_epoch=True, batch_size=batch["object_cloud"].shape[0], sync_dist=True,
         )
         return loss
 

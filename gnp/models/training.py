@@ -4,7 +4,9 @@
 validation BCE kept, plus the last one to resume from), evaluates the best model on the held-out
 grasps and logs it to MLflow in the torch.export format, registered as `gnp-{family}-{kind}`.
 Each training is one MLflow run in the config's experiment, tagged `gnp.stage=train`; a resumed
-training continues its run when the parameters are the same.
+training continues its run when the parameters are the same. A training on several devices
+(`train.devices`, `train.strategy`) fits in a subprocess that runs every rank
+(`gnp.models.launch`); rank 0 logs to the same run, so there is one run however many ranks.
 
 The evaluation reports pooled validation AP of the GNP's posterior predictive (mean over latent
 samples of q(z | first k train grasps)) for k in `EVAL_CONTEXTS`, the mean σ of q (posterior
@@ -17,7 +19,11 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import os
 import shutil
+import socket
+import subprocess
+import sys
 import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -39,6 +45,7 @@ from torch import Tensor, nn
 
 from gnp import tracking
 from gnp.config import Config, ConfigError
+from gnp.data.store import write_json
 from gnp.models.components.decoder import Decoder
 from gnp.models.config import RUNTIME_TRAIN_FIELDS
 from gnp.models.datamodule import GraspDataModule, check_compatible
@@ -58,6 +65,8 @@ DEFAULT_ROOT = Path("runs")
 RUN_ID_FILE = "mlflow_run_id"
 FINISHED_FILE = "finished.json"
 """Written when a training ends (max epochs or early stop): a rerun reuses it instead of fitting on."""
+LAUNCH_FILE = "launch.json"
+"""What the ranks of a multi-device training need (`gnp.models.launch`)."""
 
 
 @dataclass(frozen=True)
@@ -312,6 +321,77 @@ def _log_model(kind: Kind, model: GNP | ObservationModel, example_batch: Batch,
     )
 
 
+def _trainer(cfg: Config, logger: MLFlowLogger, ckpt_dir: Path, out: Path,
+             callbacks: Sequence[Callback] = ()) -> tuple[L.Trainer, ModelCheckpoint]:
+    """The Lightning trainer of a training and its best-checkpoint callback."""
+    best = ModelCheckpoint(dirpath=ckpt_dir, filename="best-{epoch:03d}", monitor="val/bce",
+                           mode="min", save_top_k=1, save_last=True)
+    stop = [] if cfg.train.patience is None else [
+        EarlyStopping(monitor="val/bce", mode="min", patience=cfg.train.patience)]
+    trainer = L.Trainer(
+        max_epochs=cfg.train.epochs, accelerator=cfg.train.accelerator,
+        devices=cfg.train.devices, strategy=cfg.train.strategy, logger=logger,
+        callbacks=[best, *stop, *callbacks], enable_progress_bar=False,
+        enable_model_summary=False, num_sanity_val_steps=0, log_every_n_steps=1,
+        default_root_dir=out,
+    )
+    return trainer, best
+
+
+def fit(trainer: L.Trainer, best: ModelCheckpoint, module: L.LightningModule,
+        data: GraspDataModule, start: Path | None, finished: Path) -> dict:
+    """Fit (from `start` if given); rank 0 writes `finished` (best checkpoint, its BCE, epochs)."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "Checkpoint directory .* exists and is not empty")
+        trainer.fit(module, datamodule=data, ckpt_path=start)
+    done = {"best_checkpoint": best.best_model_path or best.last_model_path,
+            "best_val_bce": float("nan") if best.best_model_score is None
+            else float(best.best_model_score),
+            "epochs": trainer.current_epoch}
+    if trainer.is_global_zero:
+        write_json(finished, done)
+    return done
+
+
+def _launch(cfg: Config, root: Path, kind: Kind, family: str, out: Path, start: Path | None,
+            run_id: str, uri: str) -> dict:
+    """Fit on several devices in `python -m gnp.models.launch` (Lightning's DDP launcher starts
+    the other ranks by rerunning that command, which cannot work from inside a Prefect task)."""
+    spec = out / LAUNCH_FILE
+    write_json(spec, {"config": cfg.model_dump(mode="json"), "dataset": str(root.resolve()),
+                      "kind": kind, "family": family, "out": str(out.resolve()),
+                      "start": None if start is None else str(start.resolve()),
+                      "run_id": run_id, "tracking_uri": uri})
+    env = dict(os.environ)
+    env.setdefault("MASTER_ADDR", "127.0.0.1")
+    loopback = [name for _, name in socket.if_nameindex() if name.startswith("lo")]
+    if loopback:  # gloo (CPU ranks) listens on the host's address unless told otherwise
+        env.setdefault("GLOO_SOCKET_IFNAME", loopback[0])
+    finished = out / FINISHED_FILE
+    finished.unlink(missing_ok=True)
+    rc = subprocess.run([sys.executable, "-m", "gnp.models.launch", str(spec)], env=env).returncode
+    if rc != 0 or not finished.is_file():
+        raise RuntimeError(f"multi-device training {family}/{kind} failed (exit {rc}), "
+                           f"see its output above; rerun to resume from {out / 'checkpoints'}")
+    return json.loads(finished.read_text())
+
+
+def fit_rank(spec: Path) -> None:
+    """One rank of a multi-device training described by `spec` (see `_launch`)."""
+    job = json.loads(Path(spec).read_text())
+    cfg = Config.model_validate(job["config"])
+    out = Path(job["out"])
+    if cfg.train.threads is not None:
+        torch.set_num_threads(cfg.train.threads)
+    data = GraspDataModule(job["dataset"], cfg.train, job["family"], seed=cfg.seed)
+    L.seed_everything(cfg.seed, workers=True, verbose=False)
+    module = _module(job["kind"], cfg)
+    logger = MLFlowLogger(tracking_uri=job["tracking_uri"], run_id=job["run_id"])
+    trainer, best = _trainer(cfg, logger, out / "checkpoints", out)
+    start = None if job["start"] is None else Path(job["start"])
+    fit(trainer, best, module, data, start, out / FINISHED_FILE)
+
+
 def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
           tracking_uri: str | None = None, out_dir: str | Path | None = None,
           resume: bool = True, family: str | None = None,
@@ -343,36 +423,26 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
 
     uri = tracking.tracking_uri(tracking_uri)
     logger, new_run = _logger(cfg, kind, family, manifest, root, out, uri, start is not None)
-    best = ModelCheckpoint(dirpath=ckpt_dir, filename="best-{epoch:03d}", monitor="val/bce",
-                           mode="min", save_top_k=1, save_last=True)
-    stop = [] if cfg.train.patience is None else [
-        EarlyStopping(monitor="val/bce", mode="min", patience=cfg.train.patience)]
-    trainer = L.Trainer(  # checks accelerator and devices before the run starts
-        max_epochs=cfg.train.epochs, accelerator=cfg.train.accelerator,
-        devices=cfg.train.devices, logger=logger, callbacks=[best, *stop, *callbacks],
-        enable_progress_bar=False, enable_model_summary=False, num_sanity_val_steps=0,
-        log_every_n_steps=1, default_root_dir=out,
-    )
+    trainer, best = _trainer(cfg, logger, ckpt_dir, out, callbacks)  # checks accelerator, devices
     if new_run:
         logger.log_hyperparams(tracking.flatten(cfg.model_dump(mode="json")))
     out.mkdir(parents=True, exist_ok=True)
     (out / RUN_ID_FILE).write_text(logger.run_id)
-    log.info("training %s/%s on %s -> %s%s (MLflow run %s)", family, kind, root, out,
-             f", resuming {start.name}" if start else "", logger.run_id)
+    ranks = len(trainer.device_ids) * trainer.num_nodes
+    log.info("training %s/%s on %s -> %s%s (MLflow run %s, ranks: %d)", family, kind, root, out,
+             f", resuming {start.name}" if start else "", logger.run_id, ranks)
     finished = out / FINISHED_FILE
     if start is not None and finished.is_file():
         done = json.loads(finished.read_text())
-        best_path, best_bce, epochs = Path(done["best_checkpoint"]), done["best_val_bce"], done["epochs"]
-        log.info("%s/%s already trained (%d epochs): reusing %s", family, kind, epochs, best_path)
+        log.info("%s/%s already trained (%d epochs): reusing %s", family, kind, done["epochs"],
+                 done["best_checkpoint"])
+    elif ranks > 1:
+        if callbacks:
+            raise ConfigError("callbacks: only for a training on one device (train.devices: 1)")
+        done = _launch(cfg, root, kind, family, out, start, logger.run_id, uri)
     else:
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", "Checkpoint directory .* exists and is not empty")
-            trainer.fit(module, datamodule=data, ckpt_path=start)
-        best_path = Path(best.best_model_path or best.last_model_path)
-        best_bce = float("nan") if best.best_model_score is None else float(best.best_model_score)
-        epochs = trainer.current_epoch
-        finished.write_text(json.dumps({"best_checkpoint": str(best_path), "best_val_bce": best_bce,
-                                        "epochs": epochs}))
+        done = fit(trainer, best, module, data, start, finished)
+    best_path, best_bce, epochs = Path(done["best_checkpoint"]), done["best_val_bce"], done["epochs"]
     trained = type(module).load_from_checkpoint(best_path, map_location="cpu").model.eval()
     batches = list(data.val_dataloader())
     if kind == "gnp":

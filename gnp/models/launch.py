@@ -1,0 +1,29 @@
+"""One rank of a multi-device training: `python -m gnp.models.launch OUT/launch.json`.
+
+`gnp.models.training.train` runs this command as a subprocess when a training uses several
+devices; Lightning's launcher starts the other ranks by running it again with their rank in the
+environment. Only rank 0 logs to the MLflow run and writes `finished.json`.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from gnp.runtime import configure_environment
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 1:
+        print("usage: python -m gnp.models.launch OUT/launch.json", file=sys.stderr)
+        return 2
+    configure_environment()
+    from gnp.models.training import fit_rank
+
+    fit_rank(Path(args[0]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
