@@ -60,8 +60,9 @@ class TinyPipeline:
 def tiny_pipeline(prefect_harness, tmp_path_factory) -> TinyPipeline:
     """The whole pipeline once per session on `test_pipeline.TINY`, in a folder of its own (cwd
     during the run, so data/, runs/ and mlruns/ land there) with its own SQLite store."""
-    from flows.pipeline import pipeline
     from test_pipeline import TINY
+
+    from flows.pipeline import pipeline
 
     work = tmp_path_factory.mktemp("tiny-pipeline")
     uri = f"sqlite:///{work / 'mlflow.db'}"

@@ -13,7 +13,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
-RUNNABLE = re.compile(r"^<!-- runnable -->\n```(\w+)\n(.*?)\n```", re.M | re.S)
+RUNNABLE = re.compile(r"^<!-- runnable -->\n```(\w+)\n(.*?)\n```", re.MULTILINE | re.DOTALL)
 
 
 def blocks(language: str) -> list[str]:
@@ -21,7 +21,7 @@ def blocks(language: str) -> list[str]:
 
 
 def test_readme_opens_with_the_two_commands_unmarked():
-    first = re.search(r"```(\w+)\n(.*?)\n```", README, re.S)
+    first = re.search(r"```(\w+)\n(.*?)\n```", README, re.DOTALL)
     assert [line.split("#")[0].strip() for line in first.group(2).splitlines()] == ["make run", "make test"]
     assert "<!-- runnable -->" not in README[:first.start()]
     assert len(blocks("python")) >= 2 and blocks("bash")
@@ -37,7 +37,7 @@ def test_python_blocks_run_in_order_after_make_run(tiny_pipeline, tmp_path):
     shutil.copy(tiny_pipeline.report["models"]["boxes"], bundle)
     script = "\n\n".join(blocks("python"))
     done = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True,
-                          timeout=300)
+                          timeout=300, check=False)
     assert done.returncode == 0, done.stderr[-3000:]
     assert "most feasible grasp under 10 N" in done.stdout
 
@@ -46,5 +46,6 @@ def test_python_blocks_run_in_order_after_make_run(tiny_pipeline, tmp_path):
 @pytest.mark.parametrize("line", [line for block in blocks("bash") for line in block.splitlines()
                                   if line.strip() and not line.startswith("#")])
 def test_shell_lines_run_in_the_repository(line):
-    done = subprocess.run(shlex.split(line, comments=True), cwd=ROOT, capture_output=True, text=True, timeout=120)
+    done = subprocess.run(shlex.split(line, comments=True), cwd=ROOT, capture_output=True, text=True,
+                          timeout=120, check=False)
     assert done.returncode == 0, done.stderr[-3000:]

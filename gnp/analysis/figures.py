@@ -300,7 +300,11 @@ def fig_compare(a: pd.DataFrame, b: pd.DataFrame, labels: tuple[str, str], point
         ax.set(title=title, xlabel="adaptation grasps")
         if col != "ap_median":
             _rate_limits(ax)
-    return _finish(fig, axes, f"Comparison of two sweeps: {point}, {planner.upper()} planner", note)
+    _finish(fig, axes, f"Comparison of two sweeps: {point}, {planner.upper()} planner", note)
+    for ax in axes[1:]:  # the same lines in every panel: one legend is enough
+        if ax.get_legend() is not None:
+            ax.get_legend().remove()
+    return fig
 
 
 SWEEP_FIGURES = ("fig4_gnp_vs_pf.png", "fig5_pf_particles.png", "fig6_steps_to_success.png",
