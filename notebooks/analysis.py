@@ -106,7 +106,7 @@ show(figures.training_curves(exp.history), "training_curves.png")
 # The same functions draw the figures of the sweep flow and of `gnp report`.
 
 # %%
-for name, fig in figures.sweep_figures(s.metrics, s.timings, s.note).items():
+for name, fig in figures.sweep_figures(s.metrics, s.timings, s.note, s.references).items():
     show(fig, name)
 
 # %% [markdown]

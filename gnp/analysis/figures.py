@@ -83,8 +83,18 @@ def _axes(n: int, width: float = 4.5):
     return fig, axes[0]
 
 
-def fig4_gnp_vs_pf(m: pd.DataFrame, note: str | None = None) -> plt.Figure:
-    """Median AP (25–75 % band) per adaptation step: GNP vs the largest IBIS particle filter."""
+REFERENCE_LINES = (("ap_oracle", "true dynamics", ":", "k"), ("ap_force", "force alone", "-.", "0.55"))
+"""(column, label, linestyle, colour) of Fig. 4's reference levels (`gnp.evaluation.reference`)."""
+
+
+def fig4_gnp_vs_pf(m: pd.DataFrame, note: str | None = None,
+                   references: pd.DataFrame | None = None) -> plt.Figure:
+    """Median AP (25–75 % band) per adaptation step: GNP vs the largest IBIS particle filter.
+
+    With `references` (per-object reference APs), dotted lines mark the median AP of the
+    observation model at the true dynamics (what a perfect posterior reaches) and of ranking by
+    force alone (what a posterior that only shifts every grasp's logit keeps).
+    """
     fams = _families(m)
     fig, axes = _axes(len(fams))
     mc = m[m["planner"] == "mc"]
@@ -95,6 +105,9 @@ def fig4_gnp_vs_pf(m: pd.DataFrame, note: str | None = None) -> plt.Figure:
         if not pf.empty:
             n = pf["n_particles"].max()
             _ap_band(ax, pf[pf["n_particles"] == n].sort_values("step"), f"PF ibis N={n} (replay)")
+        ref = None if references is None else references[references["family"] == fam]
+        for column, label, ls, color in REFERENCE_LINES if ref is not None and not ref.empty else ():
+            ax.axhline(ref[column].median(), color=color, ls=ls, lw=1.2, label=f"{label} (median)")
         ax.set(title=fam, xlabel="adaptation grasps", ylabel="average precision")
     return _finish(fig, axes, "Fig. 4: GNP vs particle filter", note)
 
@@ -311,9 +324,10 @@ SWEEP_FIGURES = ("fig4_gnp_vs_pf.png", "fig5_pf_particles.png", "fig6_steps_to_s
                  "fig7_ig_vs_random.png", "fig8_planners.png", "fig9_pf_planning.png")
 
 
-def sweep_figures(metrics: pd.DataFrame, timings: pd.DataFrame, note: str | None = None) -> dict[str, plt.Figure]:
-    """Figures 4–9 by file name (`SWEEP_FIGURES`)."""
-    figures = (fig4_gnp_vs_pf(metrics, note), fig5_pf_particles(metrics, timings, note),
+def sweep_figures(metrics: pd.DataFrame, timings: pd.DataFrame, note: str | None = None,
+                  references: pd.DataFrame | None = None) -> dict[str, plt.Figure]:
+    """Figures 4–9 by file name (`SWEEP_FIGURES`); `references` adds Fig. 4's reference lines."""
+    figures = (fig4_gnp_vs_pf(metrics, note, references), fig5_pf_particles(metrics, timings, note),
                fig6_steps_to_success(metrics, note), fig7_ig_vs_random(metrics, note),
                fig8_planners(metrics, note), fig9_pf_planning(metrics, note))
     return dict(zip(SWEEP_FIGURES, figures, strict=True))
@@ -327,6 +341,8 @@ def save(fig: plt.Figure, path: Path) -> Path:
     return path
 
 
-def save_all(metrics: pd.DataFrame, timings: pd.DataFrame, out: Path, note: str | None = None) -> list[Path]:
+def save_all(metrics: pd.DataFrame, timings: pd.DataFrame, out: Path, note: str | None = None,
+             references: pd.DataFrame | None = None) -> list[Path]:
     """Write figures 4–9 as PNGs into `out`; returns their paths."""
-    return [save(fig, Path(out) / name) for name, fig in sweep_figures(metrics, timings, note).items()]
+    figures = sweep_figures(metrics, timings, note, references)
+    return [save(fig, Path(out) / name) for name, fig in figures.items()]

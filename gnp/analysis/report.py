@@ -124,7 +124,7 @@ def render(exp: Experiment, ui: str = DEFAULT_UI) -> str:
     parts.append(_table(tables.headline(s.metrics, s.timings), index=True, float_format="{:.3g}"))
 
     parts.append('<h2 id="figures">Figures 4–9</h2>')
-    for name, fig in figures.sweep_figures(s.metrics, s.timings, s.note).items():
+    for name, fig in figures.sweep_figures(s.metrics, s.timings, s.note, s.references).items():
         parts.append(_figure(fig, name.removesuffix(".png"), CAPTIONS[name]))
 
     parts.append('<h2 id="fig10">Fig. 10: weighted blocks (the robot demo, in simulation)</h2>')

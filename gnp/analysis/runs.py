@@ -48,6 +48,8 @@ class Sweep:
     """One row per `evaluate` run: run_id, run_name and its params."""
     n_objects: int | None
     """Test objects per family (from one point's per-object records), None if unknown."""
+    references: pd.DataFrame | None = None
+    """Per-object reference APs (`gnp.evaluation.reference`), None for sweeps without them."""
 
     @property
     def run_id(self) -> str:
@@ -209,7 +211,8 @@ def load_sweep(name: str, tracking_uri: str | None = None, sweep: str | None = N
                                         "update_cpu_std"])
     return Sweep(experiment=name, run=run, metrics=step_metrics(c, children), timings=timings,
                  demo=_artifact_csv(c, run.info.run_id, "fig10_demo.csv"), points=points,
-                 n_objects=_n_objects(c, children[0].info.run_id))
+                 n_objects=_n_objects(c, children[0].info.run_id),
+                 references=_artifact_csv(c, run.info.run_id, "references.csv"))
 
 
 def training_history(c: mlflow.MlflowClient, runs: list[Run]) -> pd.DataFrame:

@@ -1,0 +1,63 @@
+"""Reference levels for a sweep's average precision: the floor and the ceiling of adaptation.
+
+AP ranks one object's evaluation grasps, so a belief moves it only by changing the *order* of
+that object's grasps, not their overall level: a posterior that merely shifts every logit (a
+lighter object, a rougher surface) leaves AP where it was. Three per-object references tell how
+much room a test set leaves:
+- `ap_force`: grasps ranked by force alone, the order any dynamics-blind threshold keeps;
+- `ap_prior`: the observation model at the centre of the particle filter's prior box;
+- `ap_oracle`: the observation model at the object's true dynamics (a perfect posterior).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import torch
+from sklearn.metrics import average_precision_score
+
+from gnp.data.dataset import GraspDataset
+from gnp.evaluation.runner import TestSet
+from gnp.inference.models import ObservationLikelihood
+from gnp.models.gnp import ObservationModel
+
+REFERENCES = ("ap_force", "ap_prior", "ap_oracle")
+
+
+@torch.no_grad()
+def reference_ap(root, observation: ObservationModel, tests: TestSet, family: str) -> pd.DataFrame:
+    """One row per test object of `tests` with a stable evaluation grasp: `family`,
+    `object_id` and the three reference APs. True dynamics come from the dataset at `root`."""
+    evals = GraspDataset(root, "test", ("eval",))
+    index = {oid: i for i, oid in enumerate(evals.objects["object_id"])}
+    likelihood = ObservationLikelihood(observation)
+    rows = []
+    for object_id, obj, (low, high) in zip(tests.object_ids, tests.pf, tests.prior_boxes,
+                                          strict=True):
+        labels = obj.eval_labels
+        if not labels.any():
+            continue
+        if object_id not in index:
+            raise KeyError(f"test object {object_id} is not in the dataset at {root}")
+        truth = torch.as_tensor(evals.dynamics[index[object_id]], dtype=torch.float32)
+        params = torch.stack([(low + high) / 2, truth]).to(obj.eval_inputs.dtype)
+        p_prior, p_oracle = likelihood(params, obj.eval_inputs).double().numpy()
+        rows.append({
+            "family": family, "object_id": object_id,
+            "ap_force": float(average_precision_score(labels, np.asarray(obj.eval_forces))),
+            "ap_prior": float(average_precision_score(labels, p_prior)),
+            "ap_oracle": float(average_precision_score(labels, p_oracle)),
+        })
+    return pd.DataFrame(rows, columns=["family", "object_id", *REFERENCES])
+
+
+def summary(references: pd.DataFrame) -> dict[str, float]:
+    """Median and quartiles of each reference AP per family: `{FAMILY.ap_oracle_median: …}`."""
+    out = {}
+    for family, rows in references.groupby("family"):
+        for name in REFERENCES:
+            values = rows[name]
+            out |= {f"{family}.{name}_median": float(values.median()),
+                    f"{family}.{name}_q25": float(values.quantile(0.25)),
+                    f"{family}.{name}_q75": float(values.quantile(0.75))}
+    return out
