@@ -1,7 +1,8 @@
-# The smoke experiment (same dataset content and hash) scaled out: generation chunks and sweep points on a Dask
-# cluster, each model trained on 2 devices. `gnp pipeline configs/cluster_example.yaml` runs as is
-# on one machine: a Dask LocalCluster of `workers` processes is started for each flow and the two
-# training ranks run on the CPU. Runner and train.devices/strategy never change a hash.
+# The smoke experiment (same dataset content and hash) scaled out: generation chunks and sweep
+# points on a Dask cluster, each model trained on 2 devices. `gnp pipeline
+# configs/cluster_example.yaml` runs as is on one machine: a Dask LocalCluster of `workers`
+# processes is started for each flow and the two training ranks run on the CPU. The runner and
+# train.devices/strategy never change a hash.
 name: cluster_example
 seed: 0
 families:

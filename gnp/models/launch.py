@@ -1,8 +1,8 @@
 """One rank of a multi-device training: `python -m gnp.models.launch OUT/launch.json`.
 
-`gnp.models.training.train` runs this command as a subprocess when a training uses several
-devices; Lightning's launcher starts the other ranks by running it again with their rank in the
-environment. Only rank 0 logs to the MLflow run and writes `finished.json`.
+`gnp.models.training.train` starts this command once per device, with the rank in `LOCAL_RANK`
+and the rendezvous in `MASTER_ADDR`/`MASTER_PORT` (so Lightning starts no processes itself).
+Only rank 0 logs to the MLflow run and writes `finished.json`.
 """
 
 from __future__ import annotations

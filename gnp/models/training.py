@@ -6,7 +6,8 @@ grasps and logs it to MLflow in the torch.export format, registered as `gnp-{fam
 Each training is one MLflow run in the config's experiment, tagged `gnp.stage=train`; a resumed
 training continues its run when the parameters are the same. A training on several devices
 (`train.devices`, `train.strategy`) fits in a subprocess that runs every rank
-(`gnp.models.launch`); rank 0 logs to the same run, so there is one run however many ranks.
+(one `gnp.models.launch` process per rank); rank 0 logs to the same run, so there is one run
+however many ranks.
 
 The evaluation reports pooled validation AP of the GNP's posterior predictive (mean over latent
 samples of q(z | first k train grasps)) for k in `EVAL_CONTEXTS`, the mean σ of q (posterior
@@ -24,6 +25,7 @@ import shutil
 import socket
 import subprocess
 import sys
+import time
 import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -353,25 +355,54 @@ def fit(trainer: L.Trainer, best: ModelCheckpoint, module: L.LightningModule,
     return done
 
 
+def _rendezvous(ranks: int) -> tuple[torch.distributed.TCPStore, int]:
+    """The store where the ranks meet, and its port: on 127.0.0.1 only (the store rank 0 would
+    start listens on every interface)."""
+    listener = socket.socket()
+    listener.bind(("127.0.0.1", 0))
+    listener.listen()
+    port = listener.getsockname()[1]
+    store = torch.distributed.TCPStore("127.0.0.1", port, ranks, is_master=True,
+                                       master_listen_fd=listener.detach(), wait_for_workers=False)
+    return store, port
+
+
 def _launch(cfg: Config, root: Path, kind: Kind, family: str, out: Path, start: Path | None,
-            run_id: str, uri: str) -> dict:
-    """Fit on several devices in `python -m gnp.models.launch` (Lightning's DDP launcher starts
-    the other ranks by rerunning that command, which cannot work from inside a Prefect task)."""
+            run_id: str, uri: str, ranks: int) -> dict:
+    """Fit on `ranks` devices of this machine: one `python -m gnp.models.launch` process per
+    rank, all started here (Lightning's own launcher reruns `sys.argv`, which cannot work inside
+    a Prefect task or a notebook). When a rank fails the others are stopped."""
+    if any(word in cfg.train.strategy for word in ("spawn", "fork", "notebook")):
+        raise ConfigError(f"train.strategy: {cfg.train.strategy!r} starts its own processes; "
+                          "gnp starts one per device: use 'auto', 'ddp', 'fsdp' or 'deepspeed'")
     spec = out / LAUNCH_FILE
     write_json(spec, {"config": cfg.model_dump(mode="json"), "dataset": str(root.resolve()),
                       "kind": kind, "family": family, "out": str(out.resolve()),
                       "start": None if start is None else str(start.resolve()),
                       "run_id": run_id, "tracking_uri": uri})
-    env = dict(os.environ)
-    env.setdefault("MASTER_ADDR", "127.0.0.1")
+    store, port = _rendezvous(ranks)
+    env = dict(os.environ, MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port),
+               TORCHELASTIC_USE_AGENT_STORE="True")  # every rank a client of `store`
     loopback = [name for _, name in socket.if_nameindex() if name.startswith("lo")]
     if loopback:  # gloo (CPU ranks) listens on the host's address unless told otherwise
         env.setdefault("GLOO_SOCKET_IFNAME", loopback[0])
     finished = out / FINISHED_FILE
     finished.unlink(missing_ok=True)
-    rc = subprocess.run([sys.executable, "-m", "gnp.models.launch", str(spec)], env=env).returncode
-    if rc != 0 or not finished.is_file():
-        raise RuntimeError(f"multi-device training {family}/{kind} failed (exit {rc}), "
+    command = [sys.executable, "-m", "gnp.models.launch", str(spec)]
+    procs = [subprocess.Popen(command, env=env | {"LOCAL_RANK": str(rank)}) for rank in range(ranks)]
+    try:
+        while any(p.poll() is None for p in procs) and not any(p.poll() for p in procs):
+            time.sleep(0.2)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+            p.wait()
+        del store
+    codes = [p.returncode for p in procs]
+    if any(codes) or not finished.is_file():
+        mlflow.MlflowClient(uri).set_terminated(run_id, "FAILED")  # as Lightning does in-process
+        raise RuntimeError(f"{ranks}-device training {family}/{kind} failed (exit codes {codes}), "
                            f"see its output above; rerun to resume from {out / 'checkpoints'}")
     return json.loads(finished.read_text())
 
@@ -439,7 +470,7 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
     elif ranks > 1:
         if callbacks:
             raise ConfigError("callbacks: only for a training on one device (train.devices: 1)")
-        done = _launch(cfg, root, kind, family, out, start, logger.run_id, uri)
+        done = _launch(cfg, root, kind, family, out, start, logger.run_id, uri, ranks)
     else:
         done = fit(trainer, best, module, data, start, finished)
     best_path, best_bce, epochs = Path(done["best_checkpoint"]), done["best_val_bce"], done["epochs"]
