@@ -1,15 +1,16 @@
 """Flow: the sweep — every point of the config on the test objects, tracked and plotted.
 
-Points run as Prefect tasks on the config's task runner (a process pool or a Dask cluster); each writes its per-object records to the sweep
-folder, so a rerun skips finished points. MLflow gets one parent run (stage `sweep`, figures and
-tables as artifacts) and one child run per point and planner (stage `evaluate`, SPEC §8 params,
-step metrics, per-object parquet), also skipped on a rerun when already logged.
+Points run as Prefect tasks on the config's task runner (a process pool or a Dask cluster); each
+writes its per-object records to the sweep folder, so a rerun skips finished points. MLflow gets
+one parent run (stage `sweep`, figures and tables as artifacts), made before any point runs so
+that a tracking store that cannot be used fails the sweep at once, and one child run per point
+and planner (stage `evaluate`, SPEC §8 params, step metrics, per-object parquet), also skipped on
+a rerun when already logged. Tables in the sweep folder are written atomically.
 """
 
 from __future__ import annotations
 
 import hashlib
-import tempfile
 from pathlib import Path
 
 import mlflow
@@ -112,6 +113,10 @@ def sweep_flow(cfg: Config, dataset_root: Path, models: dict[str, Path], out: Pa
     missing = [fam for fam in families if fam not in models]
     if missing:
         raise ValueError(f"sweep: no trained models for families {missing}")
+    mlflow.set_tracking_uri(resolve_uri(tracking_uri))
+    client = mlflow.MlflowClient()
+    experiment_id = get_experiment_id(client, cfg.name)
+    parent = _parent_run(client, experiment_id, cfg, sid)
     sources = {fam: evaluate_point.submit(cfg, dataset_root, sweep_root, fam, REPLAY_SOURCE, models[fam])
                for fam in families if REPLAY_SOURCE in points(cfg)}
     futures = []
@@ -130,33 +135,21 @@ def sweep_flow(cfg: Config, dataset_root: Path, models: dict[str, Path], out: Pa
     results = {(fam, m): store.load(fam, m)[0] for fam, m in todo}
     metrics = metrics_table(results, cfg.evaluation.planners)
     timings = timing_table(results)
-    mlflow.set_tracking_uri(resolve_uri(tracking_uri))
-    client = mlflow.MlflowClient()
-    experiment_id = get_experiment_id(client, cfg.name)
-    parent = _parent_run(client, experiment_id, cfg, sid)
     for fam, method in todo:
         _log_point(client, experiment_id, parent, cfg, fam, method, store.path(fam, method), metrics)
     ev = cfg.evaluation
     note = (f"{results[todo[0]]['object_id'].nunique()} test objects per family; "
             f"scored at steps {','.join(map(str, ev.steps))}")
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
-        figures = save_all(metrics, timings, sweep_root / "figures", note)
-        metrics.to_csv(tmp / "step_metrics.csv", index=False)
-        timings.to_csv(tmp / "timings.csv", index=False)
-        for path in figures:
-            client.log_artifact(parent, str(path), "figures")
-        client.log_artifact(parent, str(tmp / "step_metrics.csv"))
-        client.log_artifact(parent, str(tmp / "timings.csv"))
-        demo = None
-        if ev.demo and "boxes" in families:
-            gnp, _ = load_bundle(models["boxes"])
-            demo = run_demo(cfg, gnp, n_pool=ev.demo_pool, seed=cfg.seed)
-            demo.to_csv(tmp / "fig10_demo.csv", index=False)
-            demo.to_csv(sweep_root / "fig10_demo.csv", index=False)
-            client.log_artifact(parent, str(tmp / "fig10_demo.csv"))
-    metrics.to_csv(sweep_root / "step_metrics.csv", index=False)
-    timings.to_csv(sweep_root / "timings.csv", index=False)
+    figures = save_all(metrics, timings, sweep_root / "figures", note)
+    for path in figures:
+        client.log_artifact(parent, str(path), "figures")
+    client.log_artifact(parent, str(store.write_table("step_metrics.csv", metrics)))
+    client.log_artifact(parent, str(store.write_table("timings.csv", timings)))
+    demo = None
+    if ev.demo and "boxes" in families:
+        gnp, _ = load_bundle(models["boxes"])
+        demo = run_demo(cfg, gnp, n_pool=ev.demo_pool, seed=cfg.seed)
+        client.log_artifact(parent, str(store.write_table("fig10_demo.csv", demo)))
     client.set_terminated(parent)
     logger.info(f"sweep {sid} done: figures in {sweep_root / 'figures'}, MLflow parent run {parent}")
     return {"sweep_root": str(sweep_root), "parent_run_id": parent, "figures": [str(p) for p in figures],

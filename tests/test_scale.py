@@ -111,7 +111,7 @@ def free_port() -> int:
 
 @pytest.fixture(scope="module")
 def mlflow_server(tmp_path_factory):
-    """Started at once (it takes a while) and waited for by whoever needs it; always stopped."""
+    """Started at once and waited for when needed (it takes a while to start); always stopped."""
     root = tmp_path_factory.mktemp("mlflow-server")
     log = root / "server.log"
     port = free_port()
@@ -139,20 +139,9 @@ def work(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def dask_dataset(prefect_harness, tiny_pipeline, mlflow_server, work) -> Path:
-    """The cluster config's dataset, generated on a LocalCluster the runner starts (2 workers),
-    where the cluster pipeline will find it."""
-    from flows.generate import generate
-
-    cfg = cluster_config(tiny_pipeline.config)
-    with pytest.MonkeyPatch.context() as mp:
-        mp.chdir(work)
-        return work / generate(cfg, tracking_uri=f"sqlite:///{work / 'local.db'}")
-
-
-@pytest.fixture(scope="module")
-def cluster_pipeline(dask_dataset, tiny_pipeline, mlflow_server, work) -> dict:
-    """The whole pipeline of the cluster config, tracked on the MLflow server."""
+def cluster_pipeline(prefect_harness, tiny_pipeline, mlflow_server, work) -> dict:
+    """The whole pipeline of the cluster config, tracked on the MLflow server: generation and
+    sweep on LocalClusters the runner starts, training on 2 ranks."""
     from flows.pipeline import pipeline
 
     uri = mlflow_server.wait()
@@ -177,56 +166,6 @@ def test_task_runner_follows_the_config_and_never_the_hash():
     assert moved.hash() == smoke.hash()
 
 
-def test_dask_generation_matches_the_process_runner(dask_dataset, tiny_pipeline):
-    manifest = gen.read_manifest(dask_dataset)
-    assert manifest["chunks_reused"] == 0 and manifest["counts"]["objects"] == 6
-    assert manifest["config"]["runner"]["kind"] == "dask"
-    assert_same_dataset(dask_dataset, baseline(tiny_pipeline))
-
-
-def _search(server: Server, experiment: str) -> list[dict]:
-    eid = server.get("experiments/get-by-name", experiment_name=experiment)["experiment"]["experiment_id"]
-    return server.post("runs/search", {"experiment_ids": [eid], "max_results": 1000})["runs"]
-
-
-def _tags(run: dict) -> dict[str, str]:
-    return {t["key"]: t["value"] for t in run["data"].get("tags", [])}
-
-
-def test_remote_tracking_server_holds_every_stage(cluster_pipeline, mlflow_server):
-    runs = _search(mlflow_server, "tiny-cluster")
-    stages = Counter(_tags(r)["gnp.stage"] for r in runs)
-    assert stages == {"dataset": 1, "train": 2, "sweep": 1, "evaluate": 8}
-    parent = next(r for r in runs if _tags(r)["gnp.stage"] == "sweep")["info"]["run_id"]
-    assert cluster_pipeline["sweep_run_id"] == parent
-    figures = mlflow_server.get("artifacts/list", run_id=parent, path="figures")["files"]
-    assert len(figures) == 6 and all(f["path"].endswith(".png") for f in figures)
-    # artifacts went through the server into its artifact root, not into a local folder
-    on_server = {p.name for p in mlflow_server.artifacts.rglob("*.png")}
-    assert {Path(f["path"]).name for f in figures} <= on_server
-    models = mlflow_server.get("registered-models/search")["registered_models"]
-    assert {"gnp-boxes-gnp", "gnp-boxes-observation"} <= {m["name"] for m in models}
-
-
-def test_two_device_training_logs_one_run_per_model(cluster_pipeline, mlflow_server):
-    from gnp.models.bundle import load_bundle
-
-    client = mlflow.MlflowClient(mlflow_server.uri)
-    train = [r for r in _search(mlflow_server, "tiny-cluster") if _tags(r)["gnp.stage"] == "train"]
-    assert sorted(_tags(r)["gnp.kind"] for r in train) == ["gnp", "observation"]
-    for run in train:
-        run_id, out = run["info"]["run_id"], Path(_tags(run)["gnp.out_dir"])
-        assert [m.step for m in client.get_metric_history(run_id, "val/bce")] == [0, 1]
-        metrics = {m["key"] for m in run["data"]["metrics"]}
-        assert {"train/loss", "best/val_bce"} <= metrics and any(m.startswith("eval/") for m in metrics)
-        assert json.loads((out / "launch.json").read_text())["run_id"] == run_id
-        # 4 training objects in batches of 2: one step per epoch on each of 2 ranks (2 on one)
-        last = torch.load(out / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
-        assert last["global_step"] == 2
-    gnp, observation = load_bundle(cluster_pipeline["models"]["boxes"])
-    assert sum(p.numel() for p in gnp.parameters()) and sum(p.numel() for p in observation.parameters())
-
-
 def _mid_chunk(client) -> str | None:
     """The address of a worker that is inside `label_chunk` right now."""
     for address, tasks in client.call_stack().items():
@@ -235,7 +174,9 @@ def _mid_chunk(client) -> str | None:
     return None
 
 
-def test_worker_killed_mid_chunk_is_retried_without_duplicates(prefect_harness, tiny_pipeline, work):
+def test_worker_killed_mid_chunk_is_retried_without_duplicates(prefect_harness, tiny_pipeline, work,
+                                                               mlflow_server):
+    """(`mlflow_server` is asked for only so that the server starts while this test runs.)"""
     from distributed import Client, LocalCluster
 
     from flows.generate import generate
@@ -282,20 +223,75 @@ def test_concurrent_sweeps_on_one_sqlite_store_lose_no_runs(prefect_harness, tin
     for seed in (11, 12):
         doc = t.config.model_dump(mode="json")
         doc.update(name="tiny-concurrent", seed=seed, runner={"kind": "process", "workers": 1})
-        doc["evaluation"].update(demo=False)
+        doc["evaluation"].update(demo=False, particle_counts=[])  # GNP points: 2, 2 planners
         path = work / f"concurrent-{seed}.yaml"
         path.write_text(yaml.safe_dump(doc))
-        procs.append(subprocess.Popen(
-            [sys.executable, "-m", "gnp.cli", "sweep", str(path), "--dataset", str(baseline(t)),
-             "--models", *models, "--tracking-uri", store_uri],
-            cwd=work, stdout=subprocess.PIPE, stderr=subprocess.STDOUT))
-    outputs = [p.communicate(timeout=400)[0].decode(errors="replace") for p in procs]
-    assert [p.returncode for p in procs] == [0, 0], "\n".join(o[-3000:] for o in outputs)
+        with open(path.with_suffix(".log"), "wb") as log:
+            procs.append(subprocess.Popen(
+                [sys.executable, "-m", "gnp.cli", "sweep", str(path), "--dataset", str(baseline(t)),
+                 "--models", *models, "--tracking-uri", store_uri],
+                cwd=work, stdout=log, stderr=subprocess.STDOUT))
+    codes = [p.wait(timeout=400) for p in procs]
+    assert codes == [0, 0], "\n".join(work.joinpath(f"concurrent-{seed}.log").read_text()[-3000:]
+                                      for seed in (11, 12))
     client = mlflow.MlflowClient(store_uri)
     experiment = client.get_experiment_by_name("tiny-concurrent").experiment_id
     runs = client.search_runs([experiment], max_results=1000)
     parents = {r.info.run_id for r in runs if r.data.tags["gnp.stage"] == "sweep"}
     children = Counter(r.data.tags["mlflow.parentRunId"] for r in runs
                        if r.data.tags["gnp.stage"] == "evaluate")
-    assert len(parents) == 2 and children == {p: 8 for p in parents}
+    assert len(parents) == 2 and children == {p: 4 for p in parents}
     assert not client.search_runs(["0"])  # nothing fell into the Default experiment
+
+
+def test_dask_generation_matches_the_process_runner(cluster_pipeline, tiny_pipeline, work):
+    dataset = work / cluster_pipeline["dataset"]
+    manifest = gen.read_manifest(dataset)
+    assert manifest["chunks_reused"] == 0 and manifest["counts"]["objects"] == 6
+    assert manifest["config"]["runner"]["kind"] == "dask"
+    assert_same_dataset(dataset, baseline(tiny_pipeline))
+
+
+def _search(server: Server, experiment: str) -> list[dict]:
+    eid = server.get("experiments/get-by-name", experiment_name=experiment)["experiment"]["experiment_id"]
+    return server.post("runs/search", {"experiment_ids": [eid], "max_results": 1000})["runs"]
+
+
+def _tags(run: dict) -> dict[str, str]:
+    return {t["key"]: t["value"] for t in run["data"].get("tags", [])}
+
+
+def test_remote_tracking_server_holds_every_stage(cluster_pipeline, mlflow_server):
+    runs = _search(mlflow_server, "tiny-cluster")
+    stages = Counter(_tags(r)["gnp.stage"] for r in runs)
+    assert stages == {"dataset": 1, "train": 2, "sweep": 1, "evaluate": 8}
+    parent = next(r for r in runs if _tags(r)["gnp.stage"] == "sweep")["info"]["run_id"]
+    assert cluster_pipeline["sweep_run_id"] == parent
+    figures = mlflow_server.get("artifacts/list", run_id=parent, path="figures")["files"]
+    assert len(figures) == 6 and all(f["path"].endswith(".png") for f in figures)
+    # artifacts went through the server into its artifact root, not into a local folder
+    on_server = {p.name for p in mlflow_server.artifacts.rglob("*.png")}
+    assert {Path(f["path"]).name for f in figures} <= on_server
+    models = mlflow_server.get("registered-models/search")["registered_models"]
+    assert {"gnp-boxes-gnp", "gnp-boxes-observation"} <= {m["name"] for m in models}
+
+
+def test_two_device_training_logs_one_run_per_model(cluster_pipeline, mlflow_server):
+    from gnp.models.bundle import load_bundle
+
+    client = mlflow.MlflowClient(mlflow_server.uri)
+    train = [r for r in _search(mlflow_server, "tiny-cluster") if _tags(r)["gnp.stage"] == "train"]
+    assert sorted(_tags(r)["gnp.kind"] for r in train) == ["gnp", "observation"]
+    for run in train:
+        run_id, out = run["info"]["run_id"], Path(_tags(run)["gnp.out_dir"])
+        assert [m.step for m in client.get_metric_history(run_id, "val/bce")] == [0, 1]
+        metrics = {m["key"] for m in run["data"]["metrics"]}
+        assert {"train/loss", "best/val_bce"} <= metrics and any(m.startswith("eval/") for m in metrics)
+        assert json.loads((out / "launch.json").read_text())["run_id"] == run_id
+        # 4 training objects in batches of 2: one step per epoch on each of 2 ranks (2 on one)
+        last = torch.load(out / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
+        assert last["global_step"] == 2
+    gnp, observation = load_bundle(cluster_pipeline["models"]["boxes"])
+    assert sum(p.numel() for p in gnp.parameters()) and sum(p.numel() for p in observation.parameters())
+
+

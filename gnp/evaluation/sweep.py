@@ -66,6 +66,15 @@ class SweepStore:
     def path(self, family: str, method: Method) -> Path:
         return self._path(family, method, ".parquet")
 
+    def write_table(self, name: str, table: pd.DataFrame) -> Path:
+        """A table of the whole sweep (`step_metrics.csv`, ...) as CSV in its folder, atomically."""
+        final = self.root / name
+        fd, tmp = tempfile.mkstemp(dir=self.root, prefix=f".{name}.")
+        with os.fdopen(fd, "w") as f:
+            table.to_csv(f, index=False)
+        os.replace(tmp, final)
+        return final
+
 
 def point_params(family: str, method: Method, planner: str) -> dict[str, str]:
     """SPEC §8 params of an evaluation run."""
