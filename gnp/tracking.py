@@ -23,7 +23,7 @@ from gnp.config import Config
 
 DEFAULT_TRACKING_URI = "sqlite:///mlflow.db"
 _READY: set[str] = set()
-"""SQLite stores whose tables this process has checked."""
+"""SQLite files whose tables this process has checked."""
 
 
 def tracking_uri(uri: str | None = None) -> str:
@@ -34,14 +34,16 @@ def tracking_uri(uri: str | None = None) -> str:
 
 
 def _prepare_sqlite(uri: str) -> None:
-    """Create a SQLite store's tables while holding `<file>.lock`, once per process."""
-    if not uri.startswith("sqlite:///") or uri in _READY:
+    """Create a SQLite store's tables while holding `<file>.lock`, once per process and file."""
+    if not uri.startswith("sqlite:///"):
         return
-    path = Path(uri.removeprefix("sqlite:///").split("?", 1)[0])
+    path = Path(uri.removeprefix("sqlite:///").split("?", 1)[0]).resolve()
+    if str(path) in _READY:
+        return
     path.parent.mkdir(parents=True, exist_ok=True)
     with FileLock(f"{path}.lock"):
         mlflow.MlflowClient(uri).search_experiments(max_results=1)
-    _READY.add(uri)
+    _READY.add(str(path))
 
 
 def experiment_id(client: mlflow.MlflowClient, name: str) -> str:
