@@ -5,9 +5,8 @@ validation BCE kept, plus the last one to resume from), evaluates the best model
 grasps and logs it to MLflow in the torch.export format, registered as `gnp-{family}-{kind}`.
 Each training is one MLflow run in the config's experiment, tagged `gnp.stage=train`; a resumed
 training continues its run when the parameters are the same. A training on several devices
-(`train.devices`, `train.strategy`) fits in a subprocess that runs every rank
-(one `gnp.models.launch` process per rank); rank 0 logs to the same run, so there is one run
-however many ranks.
+(`train.devices`, `train.strategy`) fits in one `gnp.models.launch` subprocess per rank; rank 0
+logs to the same run, so there is one run however many ranks.
 
 The evaluation reports pooled validation AP of the GNP's posterior predictive (mean over latent
 samples of q(z | first k train grasps)) for k in `EVAL_CONTEXTS`, the mean σ of q (posterior
