@@ -23,10 +23,10 @@ from prefect.futures import wait
 
 from gnp.analysis.figures import save_all
 from gnp.config import Config
+from gnp.data.store import sha256
 from gnp.evaluation import runner
 from gnp.evaluation.demo import run_demo
 from gnp.evaluation.sweep import REPLAY_SOURCE, SweepStore, metrics_table, point_params, points, timing_table
-from gnp.data.store import sha256
 from gnp.models.bundle import load_bundle
 from gnp.runtime import task_runner
 from gnp.tracking import experiment_id as get_experiment_id
