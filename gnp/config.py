@@ -196,8 +196,18 @@ class Config(_Strict):
     @model_validator(mode="before")
     @classmethod
     def _moved(cls, data: object) -> object:
-        if isinstance(data, dict) and "workers" in data:
-            raise ValueError("workers: moved to runner.workers (runner: {workers: N})")
+        """A top-level `workers` (configs and dataset manifests written before the runner
+        section) becomes `runner.workers`."""
+        if not (isinstance(data, dict) and "workers" in data):
+            return data
+        data = dict(data)
+        workers = data.pop("workers")
+        runner = data.get("runner") or {}
+        if not isinstance(runner, dict):
+            return data
+        if "workers" in runner:
+            raise ValueError("workers: give it once, as runner.workers (top-level workers is the old name)")
+        data["runner"] = {**runner, "workers": workers}
         return data
 
     @model_validator(mode="after")

@@ -166,6 +166,14 @@ def test_task_runner_follows_the_config_and_never_the_hash():
     assert moved.hash() == smoke.hash()
 
 
+def test_configs_and_manifests_from_before_the_runner_section_still_load():
+    old = load_config(CONFIGS / "smoke.yaml").model_dump(mode="json", exclude={"runner"}) | {"workers": 3}
+    cfg = Config.model_validate(old)
+    assert cfg.runner.workers == 3 and cfg.data_hash() == load_config(CONFIGS / "smoke.yaml").data_hash()
+    with pytest.raises(ValueError, match="runner.workers"):
+        Config.model_validate(old | {"runner": {"workers": 2}})
+
+
 def _mid_chunk(client) -> str | None:
     """The address of a worker that is inside `label_chunk` right now."""
     for address, tasks in client.call_stack().items():
