@@ -26,7 +26,16 @@ from gnp.config import Config
 from gnp.data.store import sha256
 from gnp.evaluation import runner
 from gnp.evaluation.demo import run_demo
-from gnp.evaluation.sweep import REPLAY_SOURCE, SweepStore, metrics_table, point_params, points, timing_table
+from gnp.evaluation.reference import reference_ap
+from gnp.evaluation.reference import summary as reference_summary
+from gnp.evaluation.sweep import (
+    REPLAY_SOURCE,
+    SweepStore,
+    metrics_table,
+    point_params,
+    points,
+    timing_table,
+)
 from gnp.models.bundle import load_bundle
 from gnp.runtime import task_runner
 from gnp.tracking import experiment_id as get_experiment_id
@@ -52,6 +61,23 @@ def evaluate_point(cfg: Config, dataset_root: Path, sweep_root: Path, family: st
                                    ev.pool_size, cfg.seed, replays)
     store.save(family, method, records, acquired)
     return method.key
+
+
+@task(name="reference-ap", task_run_name="{family}-references")
+def reference_levels(cfg: Config, dataset_root: Path, sweep_root: Path, family: str,
+                     models: Path) -> pd.DataFrame:
+    """The family's per-object reference APs (`gnp.evaluation.reference`), kept in the sweep
+    folder so that a rerun reuses them."""
+    store = SweepStore(sweep_root)
+    name = f"references-{family}.csv"
+    if (sweep_root / name).exists():
+        return pd.read_csv(sweep_root / name)
+    torch.set_num_threads(1)
+    gnp, observation = load_bundle(models)
+    tests = runner.prepare(dataset_root, gnp, observation, cfg.evaluation.max_objects, (family,))
+    table = reference_ap(dataset_root, observation, tests, family)
+    store.write_table(name, table)
+    return table
 
 
 def sweep_id(cfg: Config, models: dict[str, Path]) -> str:
@@ -119,6 +145,7 @@ def sweep_flow(cfg: Config, dataset_root: Path, models: dict[str, Path], out: Pa
     parent = _parent_run(client, experiment_id, cfg, sid)
     sources = {fam: evaluate_point.submit(cfg, dataset_root, sweep_root, fam, REPLAY_SOURCE, models[fam])
                for fam in families if REPLAY_SOURCE in points(cfg)}
+    levels = [reference_levels.submit(cfg, dataset_root, sweep_root, fam, models[fam]) for fam in families]
     futures = []
     for fam, method in todo:
         if method == REPLAY_SOURCE:
@@ -126,10 +153,8 @@ def sweep_flow(cfg: Config, dataset_root: Path, models: dict[str, Path], out: Pa
             continue
         dep = sources.get(fam) if method.replay else None
         futures.append(evaluate_point.submit(cfg, dataset_root, sweep_root, fam, method, models[fam], dep))
-    finished = 0
-    for fut in futures:
+    for finished, fut in enumerate(futures, 1):
         key = fut.result()
-        finished += 1
         logger.info(f"sweep points {finished}/{len(todo)} ({key})")
     wait(futures)
     results = {(fam, m): store.load(fam, m)[0] for fam, m in todo}
@@ -140,7 +165,11 @@ def sweep_flow(cfg: Config, dataset_root: Path, models: dict[str, Path], out: Pa
     ev = cfg.evaluation
     note = (f"{results[todo[0]]['object_id'].nunique()} test objects per family; "
             f"scored at steps {','.join(map(str, ev.steps))}")
-    figures = save_all(metrics, timings, sweep_root / "figures", note)
+    references = pd.concat([f.result() for f in levels], ignore_index=True)
+    client.log_batch(parent, metrics=[Metric(f"reference.{k}", v, 0, 0)
+                                      for k, v in reference_summary(references).items()])
+    client.log_artifact(parent, str(store.write_table("references.csv", references)))
+    figures = save_all(metrics, timings, sweep_root / "figures", note, references)
     for path in figures:
         client.log_artifact(parent, str(path), "figures")
     client.log_artifact(parent, str(store.write_table("step_metrics.csv", metrics)))

@@ -2,12 +2,8 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import mlflow
 import pytest
-
-from gnp.config import Config
 
 TINY = {
     "name": "tiny-pipeline", "seed": 1, "objects_per_chunk": 3, "runner": {"workers": 2},
@@ -29,21 +25,10 @@ FIGURES = {f"figures/{name}" for name in (
 
 
 @pytest.fixture(scope="module")
-def pipeline_run(prefect_harness, tmp_path_factory):
-    from flows.pipeline import pipeline
-
-    work = tmp_path_factory.mktemp("pipeline")
-    uri = f"sqlite:///{work / 'mlflow.db'}"
-    cwd = Path.cwd()
-    import os
-
-    os.chdir(work)
-    try:
-        report = pipeline(Config.model_validate(TINY), tracking_uri=uri)
-    finally:
-        os.chdir(cwd)
-    mlflow.set_tracking_uri(uri)
-    return work, report
+def pipeline_run(tiny_pipeline):
+    """The session's tiny pipeline (`conftest.tiny_pipeline`), its store made MLflow's default."""
+    mlflow.set_tracking_uri(tiny_pipeline.tracking_uri)
+    return tiny_pipeline.work, tiny_pipeline.report
 
 
 def runs(stage: str):
@@ -81,7 +66,10 @@ def test_sweep_run_has_every_figure_and_table(pipeline_run):
     figures = {a.path for a in client.list_artifacts(parent, "figures")}
     assert figures == FIGURES
     top = {a.path for a in client.list_artifacts(parent)}
-    assert {"step_metrics.csv", "timings.csv", "fig10_demo.csv"} <= top
+    assert {"step_metrics.csv", "timings.csv", "fig10_demo.csv", "references.csv"} <= top
+    levels = client.get_run(parent).data.metrics
+    assert {f"reference.boxes.{r}_median" for r in ("ap_force", "ap_prior", "ap_oracle")} <= set(levels)
+    assert all(0 <= v <= 1 for k, v in levels.items() if k.startswith("reference."))
     assert all((work / f).stat().st_size > 10_000 for f in report["figures"])
 
 

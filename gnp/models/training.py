@@ -322,9 +322,25 @@ def _log_model(kind: Kind, model: GNP | ObservationModel, example_batch: Batch,
     )
 
 
-def _trainer(cfg: Config, logger: MLFlowLogger, ckpt_dir: Path, out: Path,
+class EpochProgress(Callback):
+    """One log line per finished epoch (from rank 0): `FAMILY/KIND epoch i/N: val/bce …`."""
+
+    def __init__(self, label: str):
+        self.label = label
+
+    def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        if not trainer.is_global_zero:
+            return
+        values = {k: float(v) for k, v in trainer.callback_metrics.items()
+                  if k.startswith(("val/", "train/loss"))}
+        log.info("%s epoch %d/%d: %s", self.label, trainer.current_epoch + 1, trainer.max_epochs,
+                 ", ".join(f"{k} {v:.4f}" for k, v in sorted(values.items())))
+
+
+def _trainer(cfg: Config, logger: MLFlowLogger, ckpt_dir: Path, out: Path, label: str,
              callbacks: Sequence[Callback] = ()) -> tuple[L.Trainer, ModelCheckpoint]:
-    """The Lightning trainer of a training and its best-checkpoint callback."""
+    """The Lightning trainer of a training (`label`: FAMILY/KIND, for its progress lines) and
+    its best-checkpoint callback."""
     best = ModelCheckpoint(dirpath=ckpt_dir, filename="best-{epoch:03d}", monitor="val/bce",
                            mode="min", save_top_k=1, save_last=True)
     stop = [] if cfg.train.patience is None else [
@@ -332,7 +348,7 @@ def _trainer(cfg: Config, logger: MLFlowLogger, ckpt_dir: Path, out: Path,
     trainer = L.Trainer(
         max_epochs=cfg.train.epochs, accelerator=cfg.train.accelerator,
         devices=cfg.train.devices, strategy=cfg.train.strategy, logger=logger,
-        callbacks=[best, *stop, *callbacks], enable_progress_bar=False,
+        callbacks=[best, *stop, EpochProgress(label), *callbacks], enable_progress_bar=False,
         enable_model_summary=False, num_sanity_val_steps=0, log_every_n_steps=1,
         default_root_dir=out,
     )
@@ -417,7 +433,7 @@ def fit_rank(spec: Path) -> None:
     L.seed_everything(cfg.seed, workers=True, verbose=False)
     module = _module(job["kind"], cfg)
     logger = MLFlowLogger(tracking_uri=job["tracking_uri"], run_id=job["run_id"])
-    trainer, best = _trainer(cfg, logger, out / "checkpoints", out)
+    trainer, best = _trainer(cfg, logger, out / "checkpoints", out, f"{job['family']}/{job['kind']}")
     start = None if job["start"] is None else Path(job["start"])
     fit(trainer, best, module, data, start, out / FINISHED_FILE)
 
@@ -453,7 +469,7 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
 
     uri = tracking.tracking_uri(tracking_uri)
     logger, new_run = _logger(cfg, kind, family, manifest, root, out, uri, start is not None)
-    trainer, best = _trainer(cfg, logger, ckpt_dir, out, callbacks)  # checks accelerator, devices
+    trainer, best = _trainer(cfg, logger, ckpt_dir, out, f"{family}/{kind}", callbacks)  # checks devices
     if new_run:
         logger.log_hyperparams(tracking.flatten(cfg.model_dump(mode="json")))
     out.mkdir(parents=True, exist_ok=True)
