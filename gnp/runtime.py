@@ -7,6 +7,7 @@ telemetry is off. Values already in the environment win.
 
 from __future__ import annotations
 
+import logging
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -29,9 +30,13 @@ DEFAULTS = {
 
 
 def configure_environment(home: Path | None = None) -> None:
-    """Set the defaults above and a writable PREFECT_HOME (default `./.prefect`)."""
+    """Set the defaults above, a writable PREFECT_HOME (default `./.prefect`) and INFO for the
+    `gnp` loggers, which Prefect then shows (PREFECT_LOGGING_EXTRA_LOGGERS)."""
     for key, value in DEFAULTS.items():
         os.environ.setdefault(key, value)
+    gnp_logger = logging.getLogger("gnp")
+    if gnp_logger.level == logging.NOTSET:
+        gnp_logger.setLevel(logging.INFO)
     os.environ.setdefault("PREFECT_HOME", str((home or Path.cwd() / ".prefect").resolve()))
 
 
