@@ -23,7 +23,7 @@ def _bench(args: argparse.Namespace) -> int:
         from gnp.bench import generate
 
         result = generate.run(args.config or Path("configs/boxes.yaml"), geometries=args.geometries,
-                              objects_per_chunk=args.objects_per_chunk)
+                              objects_per_chunk=args.objects_per_chunk, repeats=args.repeats)
     elif args.what == "inference":
         from gnp.bench import inference
 
@@ -142,6 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--config", type=Path, default=None, help="config (bench generate)")
     bench.add_argument("--geometries", type=int, default=48, help="geometries (bench generate)")
     bench.add_argument("--objects-per-chunk", type=int, default=4, help="chunk size (bench generate)")
+    bench.add_argument("--repeats", type=int, default=1, help="alternating 1/2-worker runs (bench generate)")
     bench.add_argument("--json", action="store_true", help="one line of JSON")
     bench.add_argument("--grasps", type=int, default=500, help="grasps per family")
     bench.add_argument("--families", nargs="+", default=["boxes", "shapenet_style"])
