@@ -303,3 +303,18 @@ def test_two_device_training_logs_one_run_per_model(cluster_pipeline, mlflow_ser
     assert sum(p.numel() for p in gnp.parameters()) and sum(p.numel() for p in observation.parameters())
 
 
+
+
+def test_outputs_are_shared_with_the_umask_permissions(tiny_pipeline):
+    """Atomic writes start from private temporaries; what lands is readable as a plain write
+    would be, so colleagues and cluster workers running as other users can read it."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    t = tiny_pipeline
+    root = t.work / t.report["dataset"]
+    sweep = t.work / t.report["sweep"]
+    for path in (root / "chunks" / "00000", root / "manifest.json", Path(t.report["models"]["boxes"]),
+                 sweep / "step_metrics.csv", next((sweep / "points").glob("*.parquet"))):
+        path = path if path.is_absolute() else t.work / path
+        expected = (0o777 if path.is_dir() else 0o666) & ~mask
+        assert path.stat().st_mode & 0o777 == expected, path

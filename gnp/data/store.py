@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from gnp.atomic import open_atomic, publish, temporary_dir
 from gnp.data.objects import LabelledObject
 
 OBJECTS, GRASPS = "objects.parquet", "grasps.parquet"
@@ -53,10 +54,8 @@ def sha256(path: Path) -> str:
 
 def write_json(path: Path, data: dict) -> None:
     """Write JSON atomically (temporary file in the same folder, then rename)."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w") as f:
+    with open_atomic(path) as f:
         json.dump(data, f, indent=2, sort_keys=True, default=str)
-    os.replace(tmp, path)
 
 
 def tables(objects: list[LabelledObject]) -> tuple[pd.DataFrame, pd.DataFrame, np.ndarray, np.ndarray]:
@@ -104,12 +103,12 @@ def write_chunk(root: Path, index: int, objects: list[LabelledObject], extra: di
     """Write one chunk into a temporary folder and rename it into place with its done.json."""
     final = chunk_dir(root, index)
     final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}."))
+    tmp = temporary_dir(final)
     checksums = _write_files(tmp, *tables(objects))
     write_json(tmp / DONE, {"index": index, "checksums": checksums, **extra})
     if final.exists():
         shutil.rmtree(final)
-    os.replace(tmp, final)
+    publish(tmp, final)
 
 
 def read_done(root: Path, index: int) -> dict | None:

@@ -8,12 +8,11 @@ grasps wait for the GNP IG point of the same family.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import pandas as pd
 
+from gnp.atomic import open_atomic
 from gnp.config import Config
 from gnp.evaluation.runner import Method, aggregate
 
@@ -52,11 +51,8 @@ class SweepStore:
         """Write the acquired grasps, then the records: records present means the point is done."""
         for suffix, write in ((".acquired.json", lambda f: json.dump(acquired, f)),
                               (".parquet", lambda f: records.to_parquet(f, index=False))):
-            final = self._path(family, method, suffix)
-            fd, tmp = tempfile.mkstemp(dir=final.parent, prefix=f".{final.name}.")
-            with os.fdopen(fd, "wb" if suffix == ".parquet" else "w") as f:
+            with open_atomic(self._path(family, method, suffix), "wb" if suffix == ".parquet" else "w") as f:
                 write(f)
-            os.replace(tmp, final)
 
     def load(self, family: str, method: Method) -> tuple[pd.DataFrame, dict]:
         records = pd.read_parquet(self._path(family, method, ".parquet"))
@@ -69,10 +65,8 @@ class SweepStore:
     def write_table(self, name: str, table: pd.DataFrame) -> Path:
         """A table of the whole sweep (`step_metrics.csv`, ...) as CSV in its folder, atomically."""
         final = self.root / name
-        fd, tmp = tempfile.mkstemp(dir=self.root, prefix=f".{name}.")
-        with os.fdopen(fd, "w") as f:
+        with open_atomic(final) as f:
             table.to_csv(f, index=False)
-        os.replace(tmp, final)
         return final
 
 

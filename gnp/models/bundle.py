@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import torch
 
+from gnp.atomic import publish, temporary_path
 from gnp.models.config import ModelConfig
 from gnp.models.gnp import GNP, ObservationModel
 
@@ -15,11 +14,10 @@ from gnp.models.gnp import GNP, ObservationModel
 def save_bundle(path: Path, gnp: GNP, observation: ObservationModel) -> Path:
     """Write both models' weights and their ModelConfig atomically."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    os.close(fd)
+    tmp = temporary_path(path)
     torch.save({"model_config": gnp.config.model_dump(mode="json"), "gnp": gnp.state_dict(),
                 "observation": observation.state_dict()}, tmp)
-    os.replace(tmp, path)
+    publish(tmp, path)
     return path
 
 
