@@ -75,7 +75,7 @@ def reference_levels(cfg: Config, dataset_root: Path, sweep_root: Path, family: 
     torch.set_num_threads(1)
     gnp, observation = load_bundle(models)
     tests = runner.prepare(dataset_root, gnp, observation, cfg.evaluation.max_objects, (family,))
-    table = reference_ap(dataset_root, observation, tests, family)
+    table = reference_ap(observation, tests, family)
     store.write_table(name, table)
     return table
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import pytest
 import torch
 from sklearn.metrics import average_precision_score
@@ -23,7 +21,7 @@ def tiny(tiny_pipeline):
 
 def test_references_use_each_objects_own_dynamics_and_forces(tiny):
     root, observation, tests = tiny
-    refs = reference_ap(root, observation, tests, "boxes")
+    refs = reference_ap(observation, tests, "boxes")
     expected = [oid for oid, obj in zip(tests.object_ids, tests.pf, strict=True) if obj.eval_labels.any()]
     assert expected and list(refs["object_id"]) == expected and set(refs["family"]) == {"boxes"}
     evals = GraspDataset(root, "test", ("eval",), ("boxes",))
@@ -43,12 +41,3 @@ def test_references_use_each_objects_own_dynamics_and_forces(tiny):
     assert stats["boxes.ap_oracle_median"] == pytest.approx(refs["ap_oracle"].median())
     assert {f"boxes.{r}_{q}" for r in REFERENCES for q in ("median", "q25", "q75")} == set(stats)
 
-
-def test_an_object_missing_from_the_dataset_is_named(tiny):
-    root, observation, tests = tiny
-    first = next(i for i, obj in enumerate(tests.pf) if obj.eval_labels.any())
-    ids = list(tests.object_ids)
-    ids[first] = "nowhere"
-    renamed = dataclasses.replace(tests, object_ids=ids)
-    with pytest.raises(KeyError, match="nowhere"):
-        reference_ap(root, observation, renamed, "boxes")

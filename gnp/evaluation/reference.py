@@ -16,7 +16,6 @@ import pandas as pd
 import torch
 from sklearn.metrics import average_precision_score
 
-from gnp.data.dataset import GraspDataset
 from gnp.evaluation.runner import TestSet
 from gnp.inference.models import ObservationLikelihood
 from gnp.models.gnp import ObservationModel
@@ -25,21 +24,16 @@ REFERENCES = ("ap_force", "ap_prior", "ap_oracle")
 
 
 @torch.no_grad()
-def reference_ap(root, observation: ObservationModel, tests: TestSet, family: str) -> pd.DataFrame:
+def reference_ap(observation: ObservationModel, tests: TestSet, family: str) -> pd.DataFrame:
     """One row per test object of `tests` with a stable evaluation grasp: `family`,
-    `object_id` and the three reference APs. True dynamics come from the dataset at `root`."""
-    evals = GraspDataset(root, "test", ("eval",))
-    index = {oid: i for i, oid in enumerate(evals.objects["object_id"])}
+    `object_id` and the three reference APs."""
     likelihood = ObservationLikelihood(observation)
     rows = []
-    for object_id, obj, (low, high) in zip(tests.object_ids, tests.pf, tests.prior_boxes,
-                                          strict=True):
+    for object_id, obj, (low, high), truth in zip(tests.object_ids, tests.pf, tests.prior_boxes,
+                                                  tests.dynamics, strict=True):
         labels = obj.eval_labels
         if not labels.any():
             continue
-        if object_id not in index:
-            raise KeyError(f"test object {object_id} is not in the dataset at {root}")
-        truth = torch.as_tensor(evals.dynamics[index[object_id]], dtype=torch.float32)
         params = torch.stack([(low + high) / 2, truth]).to(obj.eval_inputs.dtype)
         p_prior, p_oracle = likelihood(params, obj.eval_inputs).double().numpy()
         rows.append({

@@ -57,6 +57,8 @@ class TestSet:
     gnp: list[ObjectGrasps]
     pf: list[ObjectGrasps]
     prior_boxes: list[tuple[torch.Tensor, torch.Tensor]]
+    dynamics: list[torch.Tensor]
+    """Each object's true (normalised) dynamics, the observation model's input."""
 
 
 @torch.no_grad()
@@ -68,12 +70,13 @@ def prepare(root, gnp: GNP, observation: ObservationModel, max_objects: int | No
     n = len(evals) if max_objects is None else min(max_objects, len(evals))
     likelihood = ObservationLikelihood(observation)
     gnp.eval()
-    out_gnp, out_pf, boxes, ids = [], [], [], []
+    out_gnp, out_pf, boxes, ids, dynamics = [], [], [], [], []
     for i in range(n):
         e, p = evals[i], pools[i]
         if e["object_id"] != p["object_id"]:
             raise ValueError(f"evaluation and pool sets disagree at {e['object_id']} / {p['object_id']}")
         ids.append(e["object_id"])
+        dynamics.append(e["dynamics"])
         cloud = e["object_cloud"]
         labels = (e["labels"].numpy().astype(bool), p["labels"].numpy().astype(bool))
         forces = (e["forces"].numpy().astype(float), p["forces"].numpy().astype(float))
@@ -85,7 +88,7 @@ def prepare(root, gnp: GNP, observation: ObservationModel, max_objects: int | No
         low = torch.cat([cloud.min(0).values, torch.tensor([-1.0, -1.0])])
         high = torch.cat([cloud.max(0).values, torch.tensor([1.0, 1.0])])
         boxes.append((low, high))
-    return TestSet(ids, out_gnp, out_pf, boxes)
+    return TestSet(ids, out_gnp, out_pf, boxes, dynamics)
 
 
 def run(method: Method, tests: TestSet, gnp: GNP, observation: ObservationModel, steps: set[int],
