@@ -34,10 +34,10 @@ def configure_environment(home: Path | None = None) -> None:
     `gnp` loggers, which Prefect then shows (PREFECT_LOGGING_EXTRA_LOGGERS)."""
     for key, value in DEFAULTS.items():
         os.environ.setdefault(key, value)
+    os.environ.setdefault("PREFECT_HOME", str((home or Path.cwd() / ".prefect").resolve()))
     gnp_logger = logging.getLogger("gnp")
     if gnp_logger.level == logging.NOTSET:
         gnp_logger.setLevel(logging.INFO)
-    os.environ.setdefault("PREFECT_HOME", str((home or Path.cwd() / ".prefect").resolve()))
 
 
 @contextmanager

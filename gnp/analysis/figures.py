@@ -21,6 +21,8 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from matplotlib import ticker  # noqa: E402
 
+from gnp.atomic import open_atomic  # noqa: E402
+
 TARGET_SUCCESS = (0.6, 0.7, 0.8, 0.85, 0.9)
 DPI = 110
 
@@ -334,9 +336,10 @@ def sweep_figures(metrics: pd.DataFrame, timings: pd.DataFrame, note: str | None
 
 
 def save(fig: plt.Figure, path: Path) -> Path:
-    """Write `fig` as a PNG and close it."""
+    """Write `fig` atomically (format from the file suffix, PNG by default) and close it."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
+    with open_atomic(path, "wb") as f:
+        fig.savefig(f, format=path.suffix.lstrip(".") or None, dpi=DPI)
     plt.close(fig)
     return path
 

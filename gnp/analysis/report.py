@@ -19,6 +19,7 @@ import pandas as pd
 
 from gnp.analysis import figures, tables
 from gnp.analysis.runs import Experiment, dataset_summary, load_experiment, ui_link
+from gnp.atomic import open_atomic
 
 DEFAULT_UI = "http://127.0.0.1:5000"
 DEFAULT_OUT = Path("runs/reports")
@@ -189,5 +190,6 @@ def write_report(experiment: str, out: Path = DEFAULT_OUT, tracking_uri: str | N
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"{re.sub(r'[^A-Za-z0-9_.-]+', '_', experiment)}-report.html"
-    path.write_text(page, encoding="utf-8")
+    with open_atomic(path, "wb") as f:
+        f.write(page.encode("utf-8"))
     return path
