@@ -1,13 +1,15 @@
 # The two commands (README): `make run` sets up and runs the main job, `make test` sets up and
-# runs the tests. Both create .venv on first use; torch is pinned to the CPU build first so that
-# nothing pulls a multi-GB CUDA wheel.
+# runs the tests. Both create .venv on first use and install torch==2.13.0 first, from the index
+# pip is set up for: from PyPI on Linux that is the CUDA build (GBs of nvidia-* wheels).
+# TORCH_INDEX=https://download.pytorch.org/whl/cpu picks the CPU build.
 VENV ?= .venv
+TORCH_INDEX ?=
 PY := $(VENV)/bin/python
 CONFIG ?= configs/smoke.yaml
 
 $(VENV)/.installed: pyproject.toml
 	python3 -m venv $(VENV)
-	$(PY) -m pip install -q --disable-pip-version-check torch==2.13.0
+	$(PY) -m pip install -q --disable-pip-version-check $(if $(TORCH_INDEX),--index-url $(TORCH_INDEX)) torch==2.13.0
 	$(PY) -m pip install -q --disable-pip-version-check -e '.[test]'
 	touch $@
 

@@ -8,7 +8,6 @@ families:
     train_geometries: 1000
     test_geometries: 100
     dynamics_per_geometry: 5
-    box_side: [0.01, 0.07]
 grasps:
   train_per_object: 50
   val_per_object: 10

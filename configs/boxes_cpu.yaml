@@ -1,13 +1,15 @@
-# Boxes sized for a laptop CPU: 275 geometries (250 train, 25 held-out test) x 2 dynamics samples.
-# Training objects get the paper's 50 labelled grasps (+10 validation); test objects the paper's
-# 200 evaluation grasps and a candidate pool of 200 (the paper: 500) for adaptation.
+# Boxes sized for a laptop CPU (about 1.5 h end to end on 2 cores): 250 training geometries x 4
+# dynamics samples (the paper: 1000 x 5) with the paper's 50 labelled grasps (+10 validation),
+# 50 held-out test geometries x 2 = 100 test objects with the paper's 200 evaluation grasps and a
+# candidate pool of 200 (the paper: 500). Boxes are sized like the robot blocks of Fig. 10
+# (family defaults: a 4-7 cm cross-section, a 5-16 cm long side).
 name: boxes_cpu
 seed: 0
 families:
   - name: boxes
     train_geometries: 250
-    test_geometries: 25
-    dynamics_per_geometry: 2
+    test_geometries: 50
+    dynamics_per_geometry: 4
 grasps:
   train_per_object: 50
   val_per_object: 10
@@ -21,8 +23,7 @@ runner:
 objects_per_chunk: 10
 evaluation:
   n_steps: 25
-  steps: [0, 1, 2, 5, 10, 15, 20, 25]
-  max_objects: 30
+  steps: [0, 1, 2, 3, 4, 5, 6, 8, 10, 15, 20, 25]
   particle_counts: [10, 100, 1000, 10000]
   pf_sources: [replay]
 model:

@@ -8,11 +8,9 @@ resumes where it stopped and a rerun of a finished one does no simulation at all
 from __future__ import annotations
 
 import time
-import warnings
 from pathlib import Path
 
 import mlflow
-import pandas as pd
 from prefect import flow, get_run_logger, task
 from prefect.futures import as_completed
 
@@ -20,6 +18,7 @@ from gnp.config import Config
 from gnp.data import generate as gen
 from gnp.data import store
 from gnp.data.objects import ObjectSpec
+from gnp import tracking
 from gnp.runtime import task_runner
 from gnp.tracking import flatten, start_run
 
@@ -30,9 +29,19 @@ def label_chunk_task(cfg: Config, root: Path, index: int, chunk: tuple[ObjectSpe
     return gen.run_chunk(cfg, root, index, chunk)
 
 
+@task(name="track-dataset", task_run_name="track-{manifest[dataset_hash]}")
 def track_dataset(cfg: Config, root: Path, manifest: dict, tracking_uri: str | None) -> str:
-    """Log the dataset as an MLflow run (stage `dataset`); returns the run id."""
-    with start_run(cfg, "dataset", f"dataset-{manifest['dataset_hash']}", tracking_uri,
+    """Log the dataset as an MLflow run (stage `dataset`) unless this experiment has one for its
+    hash already; returns the run id."""
+    uri = tracking.tracking_uri(tracking_uri)
+    client = mlflow.MlflowClient(uri)
+    experiment = tracking.experiment_id(client, cfg.name)
+    found = client.search_runs([experiment], "tags.`gnp.stage` = 'dataset' and "
+                               f"tags.`gnp.dataset_hash` = '{manifest['dataset_hash']}' and "
+                               "attributes.status = 'FINISHED'", max_results=1)
+    if found:
+        return found[0].info.run_id
+    with start_run(cfg, "dataset", f"dataset-{manifest['dataset_hash']}", uri,
                    tags={"gnp.dataset_hash": manifest["dataset_hash"],
                          "gnp.dataset_path": str(root.resolve())}) as run:
         mlflow.log_params(flatten(manifest["config"]))
@@ -46,12 +55,7 @@ def track_dataset(cfg: Config, root: Path, manifest: dict, tracking_uri: str | N
             metrics["labels_per_s"] = manifest["labels_per_s"]
         mlflow.log_metrics(metrics)
         mlflow.log_artifact(str(root / store.MANIFEST))
-        objects = pd.read_parquet(root / store.OBJECTS)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # source-type and integer-schema hints
-            dataset = mlflow.data.from_pandas(objects, source=str(root.resolve()),
-                                              name=f"{cfg.name}-{manifest['dataset_hash']}")
-            mlflow.log_input(dataset, context="objects")
+        tracking.log_dataset(mlflow.MlflowClient(uri), run.info.run_id, root, "objects")
         return run.info.run_id
 
 

@@ -1,59 +1,57 @@
 """Flow: the whole experiment — generate → train (GNP + observation model) → sweep → figures.
 
 Each stage is its own flow (a subflow here) and reuses what already exists for the same config:
-the dataset by its hash, trainings by their checkpoints, sweep points by their records.
+the dataset by its hash, trainings by their checkpoints and registered versions, sweep points by
+their records. The sweep loads the models from the MLflow registry. The tracking store is
+checked first, so that an unreachable one fails before any simulation.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from prefect import flow, get_run_logger
+import mlflow
+from prefect import flow
 
 from flows.generate import generate_flow
 from flows.sweep import sweep_flow
 from flows.train import train_flow
 from gnp.config import Config
-from gnp.models.bundle import save_bundle
-from gnp.models.modules import GNPModule, ObservationModule
+from gnp.models import registry
+from gnp.models.registry import FamilyModels
 from gnp.models.training import TrainResult
 from gnp.runtime import task_runner
-from gnp.tracking import tracking_uri as resolve_uri
+from gnp.tracking import check_reachable
 
 
-def bundles(results: list[TrainResult]) -> dict[str, Path]:
-    """One model bundle per family from its best GNP and observation-model checkpoints."""
+def registered(results: list[TrainResult]) -> dict[str, FamilyModels]:
+    """Each family's registered GNP and observation model (the versions its trainings made or
+    reused), which the sweep loads from the registry."""
     out = {}
     for family in dict.fromkeys(r.family for r in results):
         by_kind = {r.kind: r for r in results if r.family == family}
-        gnp = GNPModule.load_from_checkpoint(by_kind["gnp"].best_checkpoint, map_location="cpu").model
-        obs = ObservationModule.load_from_checkpoint(by_kind["observation"].best_checkpoint,
-                                                     map_location="cpu").model
-        path = by_kind["gnp"].best_checkpoint.parent.parent.parent / f"{family}-models.pt"
-        out[family] = save_bundle(path, gnp, obs)
+        uri = by_kind["gnp"].tracking_uri
+        client = mlflow.MlflowClient(uri)
+        gnp, obs = (client.get_model_version(by_kind[k].registered_name, by_kind[k].version)
+                    for k in ("gnp", "observation"))
+        out[family] = registry.pair(gnp, obs, uri)
     return out
 
 
 @flow(name="pipeline")
 def pipeline_flow(cfg: Config, tracking_uri: str | None = None, workers: int | None = None) -> dict:
     """Run every stage of `cfg`; returns where the dataset, models and sweep results are."""
-    logger = get_run_logger()
+    uri = check_reachable(tracking_uri)  # an unreachable store fails here, before any simulation
     dataset = generate_flow.with_options(task_runner=task_runner(cfg.runner, workers))(
         cfg, None, tracking_uri)
     trained = train_flow(cfg, dataset, tracking_uri)
-    models = bundles(trained)
+    models = registered(trained)
     result = sweep_flow.with_options(task_runner=task_runner(cfg.runner, workers))(
         cfg, dataset, models, None, tracking_uri)
-    uri = resolve_uri(tracking_uri)
-    report = {"dataset": str(dataset), "models": {k: str(v) for k, v in models.items()},
+    report = {"dataset": str(dataset), "models": {k: v.gnp for k, v in models.items()},
+              "observation_models": {k: v.observation for k, v in models.items()},
               "sweep": result["sweep_root"], "figures": result["figures"],
               "tracking_uri": uri, "experiment": cfg.name, "sweep_run_id": result["parent_run_id"]}
-    logger.info(
-        f"pipeline {cfg.name} done.\n  dataset: {dataset}\n  models:  "
-        + ", ".join(f"{k}: {v}" for k, v in models.items())
-        + f"\n  sweep:   {result['sweep_root']} (figures in {result['sweep_root']}/figures)"
-        + f"\n  MLflow:  experiment {cfg.name!r} in {uri}; browse with"
-        + f"\n           mlflow ui --backend-store-uri {uri}")
     return report
 
 

@@ -28,7 +28,7 @@ def _bench(args: argparse.Namespace) -> int:
         from gnp.bench import inference
 
         if args.dataset is None or args.models is None:
-            raise ConfigError("gnp bench inference: --dataset DIR and --models BUNDLE are required")
+            raise ConfigError("gnp bench inference: --dataset DIR and --models URI|BUNDLE are required")
         result = inference.run_on_dataset(str(args.dataset), str(args.models), n_objects=args.objects,
                                           n_updates=args.updates, seed=args.seed)
     elif args.what == "train":
@@ -44,7 +44,10 @@ def _bench(args: argparse.Namespace) -> int:
 def _generate(args: argparse.Namespace) -> int:
     from flows.generate import generate
 
+    from gnp.tracking import check_reachable
+
     cfg = load_config(args.config)
+    check_reachable(args.tracking_uri)
     with prefect_server():
         generate(cfg, out=args.out, workers=args.workers, tracking_uri=args.tracking_uri)
     return 0
@@ -55,10 +58,12 @@ def _train(args: argparse.Namespace) -> int:
     from flows.train import train
     from gnp.models.datamodule import check_compatible
     from gnp.models.training import summary
+    from gnp.tracking import check_reachable
 
     cfg = load_config(args.config)
     if args.dataset is not None:
         check_compatible(cfg, args.dataset)  # fail at once, before a Prefect server starts
+    check_reachable(args.tracking_uri)
     with prefect_server():
         root = args.dataset or generate(cfg, tracking_uri=args.tracking_uri)
         results = train(cfg, root, tracking_uri=args.tracking_uri)
@@ -66,49 +71,55 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _models_arg(values: list[str] | None) -> dict[str, Path] | None:
-    if not values:
-        return None
-    pairs = [v.split("=", 1) for v in values]
-    bad = [v for v, p in zip(values, pairs, strict=True) if len(p) != 2]
-    if bad:
-        raise ConfigError(f"--models: expected FAMILY=PATH, got {bad}")
-    return {fam: Path(path) for fam, path in pairs}
-
-
 def _sweep(args: argparse.Namespace) -> int:
-    """`gnp sweep` and `gnp evaluate` (the GNP points only): dataset and models reused or made."""
+    """`gnp sweep` and `gnp evaluate` (the GNP points only): the dataset reused or made; the
+    models given by registry URI (`--model`), else trained or reused for the config."""
     from flows.generate import generate
-    from flows.pipeline import bundles
+    from flows.pipeline import registered
     from flows.sweep import sweep
     from flows.train import train
+    from gnp.models import registry
+    from gnp.tracking import check_reachable
 
     cfg = load_config(args.config)
     if args.command == "evaluate":
         cfg = cfg.model_copy(update={"evaluation": cfg.evaluation.model_copy(
             update={"particle_counts": (), "demo": False})})
+    uri = check_reachable(args.tracking_uri)
+    given = [registry.resolve(u, uri) for u in args.model or ()]  # fail before any work
     with prefect_server():
-        root = args.dataset or generate(cfg, tracking_uri=args.tracking_uri)
-        models = _models_arg(args.models) or bundles(train(cfg, root, tracking_uri=args.tracking_uri))
-        result = sweep(cfg, root, models, tracking_uri=args.tracking_uri)
-    print(f"sweep results in {result['sweep_root']} (figures in {result['sweep_root']}/figures), "
-          f"MLflow parent run {result['parent_run_id']}")
+        root = args.dataset or generate(cfg, tracking_uri=uri)
+        models = {m.family: m for m in given} or registered(train(cfg, root, tracking_uri=uri))
+        result = sweep(cfg, root, models, tracking_uri=uri)
+    print(f"\ngnp {args.command} {cfg.name}: done")
+    for family, label in result["models"].items():
+        print(f"  models   {family}: {label}")
+    print(f"  results  {result['sweep_root']}  (figures: {result['sweep_root']}/figures)")
+    print(f"  MLflow   parent run {result['parent_run_id']} in {uri}")
+    print(f"  browse   .venv/bin/mlflow ui --backend-store-uri {uri}")
     return 0
 
 
 def _pipeline(args: argparse.Namespace) -> int:
     from flows.pipeline import pipeline
 
+    from gnp.tracking import check_reachable
+
     cfg = load_config(args.config)
+    uri = check_reachable(args.tracking_uri)  # before the Prefect server and any simulation
     with prefect_server():
-        report = pipeline(cfg, tracking_uri=args.tracking_uri, workers=args.workers)
+        report = pipeline(cfg, tracking_uri=uri, workers=args.workers)
     print(f"\ngnp pipeline {cfg.name}: done")
     print(f"  dataset  {report['dataset']}")
-    for family, path in report["models"].items():
-        print(f"  models   {family}: {path}")
+    for family, uri_ in report["models"].items():
+        print(f"  models   {family}: {uri_} (+ {report['observation_models'][family]})")
     print(f"  sweep    {report['sweep']}  (figures: {report['sweep']}/figures)")
     print(f"  MLflow   experiment {report['experiment']!r} in {report['tracking_uri']}")
-    print(f"  browse   .venv/bin/mlflow ui --backend-store-uri {report['tracking_uri']}")
+    print("open")
+    print(f"  figures  {report['sweep']}/figures/fig4_gnp_vs_pf.png (and fig5-9)")
+    print(f"  report   .venv/bin/gnp report {report['experiment']}   (one HTML page)")
+    print(f"  MLflow   .venv/bin/mlflow ui --backend-store-uri {report['tracking_uri']}   "
+          "(then http://127.0.0.1:5000)")
     return 0
 
 
@@ -136,7 +147,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="benchmarks, printed as JSON")
     bench.add_argument("what", choices=["sim", "generate", "train", "inference"])
     bench.add_argument("--dataset", type=Path, default=None, help="dataset folder (bench inference)")
-    bench.add_argument("--models", type=Path, default=None, help="model bundle (bench inference)")
+    bench.add_argument("--models", default=None,
+                       help="registered GNP (models:/gnp-boxes-gnp@champion) or bundle (bench inference)")
     bench.add_argument("--objects", type=int, default=100, help="test objects (bench inference)")
     bench.add_argument("--updates", type=int, default=25, help="updates per object (bench inference)")
     bench.add_argument("--config", type=Path, default=None, help="config (bench generate)")
@@ -145,7 +157,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--repeats", type=int, default=1, help="alternating 1/2-worker runs (bench generate)")
     bench.add_argument("--json", action="store_true", help="one line of JSON")
     bench.add_argument("--grasps", type=int, default=500, help="grasps per family")
-    bench.add_argument("--families", nargs="+", default=["boxes", "shapenet_style"])
+    bench.add_argument("--families", nargs="+", default=["boxes", "shapenet_style", "meshes"],
+                       help="families (bench sim); meshes = objects shipped with pybullet")
     bench.add_argument("--seed", type=int, default=0)
     bench.add_argument("--workers", type=int, default=2)
     bench.set_defaults(func=_bench)
@@ -169,8 +182,10 @@ def build_parser() -> argparse.ArgumentParser:
         cmd = sub.add_parser(name, help=help_)
         cmd.add_argument("config", type=Path)
         cmd.add_argument("--dataset", type=Path, default=None, help="dataset folder (default: the config's)")
-        cmd.add_argument("--models", nargs="+", default=None, metavar="FAMILY=PATH",
-                         help="model bundles per family (default: train or reuse the config's)")
+        cmd.add_argument("--model", action="append", default=None, metavar="URI",
+                         help="registered GNP to evaluate, e.g. models:/gnp-boxes-gnp/1 or "
+                              "models:/gnp-boxes-gnp@champion (its observation model comes with "
+                              "it); once per family; default: train or reuse the config's")
         cmd.add_argument("--tracking-uri", default=None, help="MLflow store (default sqlite:///mlflow.db)")
         cmd.set_defaults(func=_sweep)
 

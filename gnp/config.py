@@ -38,7 +38,7 @@ def _check_range(name: str, r: Range, low: float | None = None, high: float | No
 
 
 class DynamicsConfig(_Strict):
-    """Ranges of the unobserved properties (SPEC §1); CoM is uniform inside the convex hull."""
+    """Ranges of the unobserved properties (docs/design.md §1); CoM is uniform inside the convex hull."""
 
     mass: Range = (0.1, 0.3)
     friction: Range = (0.1, 0.3)
@@ -64,13 +64,29 @@ class FamilyConfig(_Strict):
     train_geometries: int = Field(ge=0)
     test_geometries: int = Field(ge=0)
     dynamics_per_geometry: int = Field(default=5, ge=1)
-    box_side: Range = (0.01, 0.07)
+    box_width: Range = (0.04, 0.07)
+    """Boxes: the two sides of the cross-section the gripper closes across (m)."""
+    box_length: Range = (0.05, 0.16)
+    """Boxes: the long side (m), on a random axis; the robot blocks of Fig. 10 are 9 and 14 cm."""
     shapes: tuple[ShapeKind, ...] = ALL_SHAPES
     mesh_dir: Path | None = None
 
+    @model_validator(mode="before")
+    @classmethod
+    def _box_side(cls, data: object) -> object:
+        """`box_side` (configs and manifests from before the box sizes) sets all three sides."""
+        if not (isinstance(data, dict) and "box_side" in data):
+            return data
+        if "box_width" in data or "box_length" in data:
+            raise ValueError("box_side: give either box_side (the old name) or box_width/box_length")
+        data = dict(data)
+        side = data.pop("box_side")
+        return {**data, "box_width": side, "box_length": side}
+
     @model_validator(mode="after")
     def _family(self) -> FamilyConfig:
-        _check_range("box_side", self.box_side, low=0.002, high=0.3)
+        _check_range("box_width", self.box_width, low=0.002, high=0.3)
+        _check_range("box_length", self.box_length, low=0.002, high=0.3)
         if self.name == "meshes" and self.mesh_dir is None:
             raise ValueError("mesh_dir is required for the 'meshes' family")
         if not self.shapes:
@@ -79,7 +95,7 @@ class FamilyConfig(_Strict):
 
 
 class GraspConfig(_Strict):
-    """Antipodal sampling (SPEC §2) and how many grasps each object role gets."""
+    """Antipodal sampling (docs/design.md §2) and how many grasps each object role gets."""
 
     antipodal_deg: float = Field(default=30.0, gt=0, le=90)
     min_width: float = Field(default=0.001, ge=0)
@@ -99,7 +115,7 @@ class GraspConfig(_Strict):
 
 
 class LabelConfig(_Strict):
-    """The PyBullet stability test (SPEC §2); `gnp.sim.labeller` documents the protocol."""
+    """The PyBullet stability test (docs/design.md §3); `gnp.sim.labeller` documents the protocol."""
 
     mode: Literal["fast", "reference"] = "fast"
     n_directions: int = Field(default=20, ge=1)
@@ -108,12 +124,17 @@ class LabelConfig(_Strict):
     close_s: float = Field(default=0.5, gt=0)
     max_translation: float = Field(default=0.02, gt=0)
     max_rotation_deg: float = Field(default=10.0, gt=0)
-    solver_iterations: int = Field(default=50, ge=1)
+    criterion: Literal["translation_rotation", "translation"] = "translation_rotation"
+    """What makes a perturbed grasp unstable besides losing a finger contact: moving more than
+    `max_translation` or rotating more than `max_rotation_deg` (the default), or moving too far
+    only ("translation": the authors' criterion as it ran, whose rotation test never fired)."""
+    solver_iterations: int = Field(default=35, ge=1)
+    """Fast mode's constraint-solver iterations per step (the reference mode uses the next)."""
     reference_solver_iterations: int = Field(default=150, ge=1)
 
 
 class FeatureConfig(_Strict):
-    """Point-cloud features (SPEC §3)."""
+    """Point-cloud features (docs/design.md §4)."""
 
     global_points: int = Field(default=256, ge=8)
     local_points: int = Field(default=64, ge=4)
@@ -122,7 +143,7 @@ class FeatureConfig(_Strict):
 
 
 class EvaluationConfig(_Strict):
-    """The adaptation experiments (SPEC §6–§7) and the sweep over methods."""
+    """The adaptation experiments (docs/design.md §7–§8) and the sweep over methods."""
 
     n_steps: int = Field(default=25, ge=1)
     steps: tuple[int, ...] = tuple(range(26))
@@ -215,6 +236,10 @@ class Config(_Strict):
         names = [f.name for f in self.families]
         if len(set(names)) != len(names):
             raise ValueError(f"families: each family may appear once, got {names}")
+        if self.train.dynamics_weight > 0 and self.model.latent_dim < self.model.dynamics_dim:
+            raise ValueError(f"train.dynamics_weight: needs model.latent_dim >= "
+                             f"{self.model.dynamics_dim} (the dynamics it supervises), got "
+                             f"{self.model.latent_dim}")
         return self
 
     def hash(self, *, include: set[str] | None = None) -> str:
@@ -242,9 +267,8 @@ def _format_errors(path: Path, err: ValidationError) -> str:
     return "\n".join(lines)
 
 
-def load_config(path: str | Path, **overrides: object) -> Config:
-    """Read and validate a YAML config; errors name the file and each bad field."""
-    path = Path(path)
+def _read_yaml(path: Path) -> dict:
+    """The mapping in a YAML file; `ConfigError` naming the file otherwise."""
     if not path.is_file():
         raise ConfigError(f"{path}: config file not found")
     try:
@@ -255,6 +279,40 @@ def load_config(path: str | Path, **overrides: object) -> Config:
         raise ConfigError(f"{path}: not valid YAML: {type(e).__name__}: {e}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
+    return data
+
+
+def _merged(base: dict, update: dict) -> dict:
+    """`update` over `base`: mappings merge key by key, anything else is replaced."""
+    out = dict(base)
+    for key, value in update.items():
+        out[key] = _merged(out[key], value) if isinstance(value, dict) and isinstance(
+            out.get(key), dict) else value
+    return out
+
+
+def _resolve(path: Path, seen: tuple[Path, ...] = ()) -> dict:
+    """The YAML mapping of `path` with its `extends: BASE.yaml` (relative to the file) merged in."""
+    data = _read_yaml(path)
+    base = data.pop("extends", None)
+    if base is None:
+        return data
+    if not isinstance(base, str):
+        raise ConfigError(f"{path}: extends: expected a file name, got {type(base).__name__}")
+    base_path = (path.parent / base).resolve()
+    if base_path in seen or base_path == path.resolve():
+        raise ConfigError(f"{path}: extends: {base} extends itself")
+    return _merged(_resolve(base_path, (*seen, path.resolve())), data)
+
+
+def load_config(path: str | Path, **overrides: object) -> Config:
+    """Read and validate a YAML config; errors name the file and each bad field.
+
+    A config may start from another with `extends: other.yaml` (a path relative to it): its
+    mappings are merged over the other's, so a variant states only what it changes.
+    """
+    path = Path(path)
+    data = _resolve(path)
     data.update({k: v for k, v in overrides.items() if v is not None})
     try:
         return Config.model_validate(data)

@@ -25,19 +25,67 @@ DEFAULTS = {
     "PREFECT_LOGGING_LOG_PRINTS": "true",
     "PREFECT_LOGGING_EXTRA_LOGGERS": "gnp",
     "MLFLOW_DISABLE_TELEMETRY": "true",
+    "MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR": "false",
+    "PREFECT_LOGGING_LOGGERS_PREFECT_TASK_RUNS_LEVEL": "WARNING",
+    "PREFECT_LOGGING_TO_API_WHEN_MISSING_FLOW": "ignore",  # tasks called as functions (`task.fn`)
     "GIT_PYTHON_REFRESH": "quiet",
 }
 
 
+QUIET_LOGGERS = ("lightning.pytorch.utilities.rank_zero", "pytorch_lightning.utilities.rank_zero",
+                 "mlflow.store.db.utils")
+"""Loggers whose INFO lines are not progress: Lightning's GPU/TPU lines and tips (once per
+model) and MLflow's schema-migration notes; their warnings still show."""
+QUIET_WARNINGS = (
+    (FutureWarning, r"`isinstance\(treespec, LeafSpec\)` is deprecated"),  # lightning on torch 2.13
+    (UserWarning, r"Hint: Inferred schema contains integer column"),  # mlflow.data.from_pandas
+)
+
+
 def configure_environment(home: Path | None = None) -> None:
     """Set the defaults above, a writable PREFECT_HOME (default `./.prefect`) and INFO for the
-    `gnp` loggers, which Prefect then shows (PREFECT_LOGGING_EXTRA_LOGGERS)."""
+    `gnp` loggers, which Prefect then shows (PREFECT_LOGGING_EXTRA_LOGGERS); silence the
+    libraries' lines that are not progress (`QUIET_LOGGERS`, `QUIET_WARNINGS`, PyBullet's build
+    banner). Task-run state lines are left out (the flows log one line per unit of work)."""
+    import warnings
+
     for key, value in DEFAULTS.items():
         os.environ.setdefault(key, value)
     os.environ.setdefault("PREFECT_HOME", str((home or Path.cwd() / ".prefect").resolve()))
     gnp_logger = logging.getLogger("gnp")
     if gnp_logger.level == logging.NOTSET:
         gnp_logger.setLevel(logging.INFO)
+    for name in QUIET_LOGGERS:
+        if logging.getLogger(name).level == logging.NOTSET:
+            logging.getLogger(name).setLevel(logging.WARNING)
+    for category, message in QUIET_WARNINGS:
+        warnings.filterwarnings("ignore", message=message, category=category)
+    quiet_pybullet()
+
+
+def quiet_pybullet() -> None:
+    """Import PyBullet with its C-level "pybullet build time" banner (stderr) sent to /dev/null: every
+    process that imports gnp's simulator (each task-runner worker) would print it otherwise."""
+    import sys
+
+    if "pybullet" in sys.modules:
+        return
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):  # no real stderr (a notebook kernel, a closed descriptor)
+        import pybullet  # noqa: F401
+
+        return
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+            import pybullet  # noqa: F401
+
+            _flush_c_stdio()  # in case the banner sits in a C stdio buffer
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 @contextmanager
@@ -55,7 +103,8 @@ def prefect_server() -> Iterator[str | None]:
     from prefect.settings import PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS
 
     server = SubprocessASGIServer()
-    server.start(timeout=PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS.value())
+    with _quiet("prefect"):  # its "Starting temporary server" and docs-link lines
+        server.start(timeout=PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS.value())
     os.environ["PREFECT_API_URL"] = server.api_url
     try:
         yield server.api_url
@@ -66,21 +115,42 @@ def prefect_server() -> Iterator[str | None]:
         APILogWorker.drain_all(timeout=5)
         EventsWorker.drain_all(timeout=5)
         del os.environ["PREFECT_API_URL"]
-        server.stop()
+        with _quiet("prefect"):
+            server.stop()
+
+
+@contextmanager
+def _quiet(name: str) -> Iterator[None]:
+    """Logger `name` at WARNING for a block."""
+    logger = logging.getLogger(name)
+    level = logger.level
+    logger.setLevel(logging.WARNING)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
+def _flush_c_stdio() -> None:
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
 
 
 def task_runner(runner: RunnerConfig, workers: int | None = None) -> TaskRunner:
     """The Prefect task runner of a config's `runner` section; `workers` overrides its count.
 
-    `process`: a pool of `workers` processes. `dask`: the cluster at `address`, or a
+    `process`: a pool of `workers` processes, restarted when a worker dies
+    (`RestartingProcessPoolTaskRunner`). `dask`: the cluster at `address`, or a
     `LocalCluster` of `workers` single-threaded processes on 127.0.0.1 (PyBullet holds the GIL),
     started and closed with the flow that uses it.
     """
     n = workers or runner.workers
     if runner.kind == "process":
-        from prefect.task_runners import ProcessPoolTaskRunner
-
-        return ProcessPoolTaskRunner(max_workers=n)
+        return _runner_class()(max_workers=n)
     try:
         from prefect_dask import DaskTaskRunner
     except ImportError:
@@ -93,3 +163,123 @@ def task_runner(runner: RunnerConfig, workers: int | None = None) -> TaskRunner:
     return DaskTaskRunner(cluster_class="distributed.LocalCluster", cluster_kwargs={
         "n_workers": n, "threads_per_worker": 1, "processes": True, "host": "127.0.0.1",
         "dashboard_address": None})
+
+
+def _restarting_runner_class():
+    import concurrent.futures
+    import threading
+    from concurrent.futures.process import BrokenProcessPool
+
+    from prefect.futures import PrefectConcurrentFuture
+    from prefect.task_runners import ProcessPoolTaskRunner
+
+    log = logging.getLogger("gnp.runtime")
+
+    class RestartingProcessPoolTaskRunner(ProcessPoolTaskRunner):
+        """Prefect's process pool, with a killed worker retried in place (as Dask's nanny does).
+
+        A worker process that dies (OOM killer, `kill -9`) breaks a `ProcessPoolExecutor`: every
+        task on it fails with BrokenProcessPool, which fails the flow. Here the pool is started
+        anew and those tasks are submitted again (as new task runs; the lost ones are marked
+        Crashed in Prefect), up to `restarts` times per task. Tasks keep their own `retries` for
+        errors they raise.
+        """
+
+        restarts = 2
+
+        def __init__(self, max_workers: int | None = None):
+            super().__init__(max_workers=max_workers)
+            self._restart_lock = threading.Lock()
+
+        def submit(self, task, parameters, wait_for=None, dependencies=None):
+            outer: concurrent.futures.Future = concurrent.futures.Future()
+            first = self._submit_once(task, parameters, wait_for, dependencies)
+            future = PrefectConcurrentFuture(task_run_id=first[1].task_run_id, wrapped_future=outer)
+            self._follow(future, outer, first, task, parameters, wait_for, dependencies, self.restarts)
+            return future
+
+        def _submit_once(self, task, parameters, wait_for, dependencies):
+            executor = self._executor
+            return executor, super().submit(task, parameters, wait_for, dependencies)
+
+        def _follow(self, future, outer, attempt, task, parameters, wait_for, dependencies, left):
+            executor, inner = attempt
+
+            def done(_: concurrent.futures.Future) -> None:
+                try:
+                    value = inner.wrapped_future.result()
+                except BrokenProcessPool as e:
+                    if left <= 0:
+                        outer.set_exception(e)
+                        return
+                    # not on this thread: it may be the broken executor's own
+                    threading.Thread(target=again, args=(inner.task_run_id,), daemon=True).start()
+                    return
+                except BaseException as e:  # noqa: BLE001 - handed to the flow as Prefect would
+                    outer.set_exception(e)
+                    return
+                outer.set_result(value)
+
+            def again(lost) -> None:
+                try:
+                    self._restart(executor)
+                    _mark_crashed(lost, task.name)
+                    retry = self._submit_once(task, parameters, wait_for, dependencies)
+                    future._task_run_id = retry[1].task_run_id
+                    self._follow(future, outer, retry, task, parameters, wait_for, dependencies, left - 1)
+                except BaseException as e:  # noqa: BLE001
+                    outer.set_exception(e)
+
+            inner.wrapped_future.add_done_callback(done)
+
+        def _restart(self, broken) -> None:
+            """A fresh executor in place of `broken` (once, however many tasks it failed)."""
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            from prefect.task_runners import _initialize_process_pool_worker
+
+            with self._restart_lock:
+                if self._executor is not broken:
+                    return
+                log.warning("a task-runner worker process died: restarting the pool of %d and "
+                            "resubmitting its tasks", self._max_workers)
+                broken.shutdown(wait=False, cancel_futures=True)
+                self._executor = ProcessPoolExecutor(
+                    max_workers=self._max_workers, mp_context=multiprocessing.get_context("spawn"),
+                    initializer=_initialize_process_pool_worker,
+                    initargs=(self._subprocess_message_queue, getattr(self, "_initializer", None),
+                              getattr(self, "_initargs", ())))
+
+    return RestartingProcessPoolTaskRunner
+
+
+def _mark_crashed(task_run_id, name: str) -> None:
+    """Leave the lost task run Crashed in Prefect rather than Running for ever."""
+    try:
+        from prefect.client.orchestration import get_client
+        from prefect.states import Crashed
+
+        with get_client(sync_client=True) as client:
+            client.set_task_run_state(task_run_id, Crashed(
+                message=f"{name}: its worker process died; resubmitted"), force=True)
+    except Exception:  # noqa: BLE001 - never started on the server, or the server is gone
+        pass
+
+
+_RUNNER: list[type] = []
+
+
+def _runner_class() -> type:
+    if not _RUNNER:
+        cls = _restarting_runner_class()
+        cls.__module__, cls.__qualname__ = __name__, cls.__name__  # picklable by name
+        _RUNNER.append(cls)
+    return _RUNNER[0]
+
+
+def __getattr__(name: str):
+    """`RestartingProcessPoolTaskRunner`, built on first use (Prefect is imported lazily here)."""
+    if name == "RestartingProcessPoolTaskRunner":
+        return _runner_class()
+    raise AttributeError(name)

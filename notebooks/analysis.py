@@ -74,7 +74,7 @@ def show(fig, name: str) -> None:
 #
 # Its sweeps, newest first, and the one analysed here. `exp.sweep.metrics` is the tidy step-metric
 # table rebuilt from the `evaluate` runs' metric histories: one row per family, point, planner and
-# number of adaptation grasps (`step`), with the SPEC §8 metrics as columns.
+# number of adaptation grasps (`step`), with the docs/design.md §9 metrics as columns.
 
 # %%
 display(runs.sweep_runs(experiment, tracking_uri))

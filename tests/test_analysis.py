@@ -28,12 +28,13 @@ def two_sweeps(tiny_pipeline):
     a smaller candidate pool: the GNP with information gain and the Monte Carlo planner only, no
     demo (a sweep without particle filters, as `gnp evaluate` runs)."""
     from flows.sweep import sweep
+    from gnp.models import registry
 
     t = tiny_pipeline
     ev = t.config.evaluation.model_copy(update={"pool_size": 2, "strategies": ("ig",), "planners": ("mc",),
                                                 "particle_counts": (), "demo": False})
     cfg = t.config.model_copy(update={"name": COMPARE, "evaluation": ev})
-    models = {fam: Path(p) for fam, p in t.report["models"].items()}
+    models = {fam: registry.resolve(uri, t.tracking_uri) for fam, uri in t.report["models"].items()}
     with pytest.MonkeyPatch.context() as mp:
         mp.chdir(t.work)
         sweep(cfg, t.work / t.report["dataset"], models, out=t.work / "runs" / "compare-sweep", workers=1,

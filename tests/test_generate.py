@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -13,6 +14,7 @@ from pathlib import Path
 import mlflow
 import numpy as np
 import pandas as pd
+import pybullet_data
 import pytest
 import yaml
 
@@ -21,10 +23,11 @@ from gnp.data import generate as gen
 from gnp.data import store
 from gnp.data.dataset import GraspDataset
 
-SPEC_OBJECT_COLUMNS = {"object_id", "geometry_id", "family", "mass", "friction",
-                       "com_x", "com_y", "com_z", "split"}
-SPEC_GRASP_COLUMNS = {"object_id", "grasp_id", "force", "label", "role",
-                      "p1_x", "p1_y", "p1_z", "p2_x", "p2_y", "p2_z"}
+# The table columns that docs/design.md §9 keeps stable.
+STABLE_OBJECT_COLUMNS = {"object_id", "geometry_id", "family", "mass", "friction",
+                         "com_x", "com_y", "com_z", "split"}
+STABLE_GRASP_COLUMNS = {"object_id", "grasp_id", "force", "label", "role",
+                        "p1_x", "p1_y", "p1_z", "p2_x", "p2_y", "p2_z"}
 
 TINY = {
     "name": "tiny", "seed": 5, "objects_per_chunk": 2,
@@ -67,8 +70,8 @@ def test_library_steps_write_spec_layout(tmp_path):
     summaries = [gen.run_chunk(cfg, tmp_path, i, c) for i, c in enumerate(chunks)]
     manifest = gen.finish(cfg, tmp_path, summaries, wall_s=1.0)
     objects, grasps, clouds, local = read_all(tmp_path)
-    assert SPEC_OBJECT_COLUMNS <= set(objects.columns)
-    assert SPEC_GRASP_COLUMNS <= set(grasps.columns)
+    assert STABLE_OBJECT_COLUMNS <= set(objects.columns)
+    assert STABLE_GRASP_COLUMNS <= set(grasps.columns)
     assert set(objects["family"]) == {"boxes", "shapenet_style"}
     assert set(grasps["role"]) == {"train", "val", "eval", "pool"}
     assert not objects["object_id"].duplicated().any()
@@ -114,6 +117,30 @@ def test_bad_config_values_name_the_field(tmp_path):
         load_config(path)
 
 
+def test_a_config_extends_another_and_variants_share_its_dataset(tmp_path, monkeypatch):
+    """`extends:` merges a variant over its base (mappings key by key, lists replaced); a variant
+    that changes only the model finds the base's finished dataset by its hash."""
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(TINY))
+    (tmp_path / "variant.yaml").write_text(
+        "extends: base.yaml\nname: variant\ntrain: {dynamics_weight: 3.0}\n")
+    base, variant = load_config(tmp_path / "base.yaml"), load_config(tmp_path / "variant.yaml")
+    assert variant.name == "variant" and variant.train.dynamics_weight == 3.0
+    assert variant.train.epochs == base.train.epochs and variant.families == base.families
+    assert variant.data_hash() == base.data_hash() and variant.hash() != base.hash()
+    monkeypatch.chdir(tmp_path)
+    assert gen.default_out(variant) != gen.default_out(base)
+    done = gen.default_out(base)
+    done.mkdir(parents=True)
+    (done / store.MANIFEST).write_text("{}")
+    assert gen.default_out(variant) == done
+    (tmp_path / "loop.yaml").write_text("extends: loop.yaml\nname: x\n")
+    with pytest.raises(ConfigError, match="loop.yaml: extends: loop.yaml extends itself"):
+        load_config(tmp_path / "loop.yaml")
+    (tmp_path / "orphan.yaml").write_text("extends: missing.yaml\nname: x\n")
+    with pytest.raises(ConfigError, match="missing.yaml: config file not found"):
+        load_config(tmp_path / "orphan.yaml")
+
+
 def test_unwritable_output_fails_before_simulation(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
@@ -129,6 +156,29 @@ def test_mesh_folder_with_nothing_usable_fails_at_once(tmp_path):
         {"name": "meshes", "train_geometries": 1, "test_geometries": 0, "mesh_dir": str(meshes)}]))
     with pytest.raises(ConfigError, match=r"mesh_dir .*meshes: 0 usable meshes, 1 needed.*broken.obj"):
         gen.check_inputs(cfg, tmp_path / "out")
+
+
+def test_meshes_family_reads_pybullet_random_urdfs_as_they_ship(tmp_path):
+    """A meshes family pointed at a nested collection (pybullet's `random_urdfs/NNN/NNN.urdf`,
+    three of its objects): checked, labelled and stored under ids from the relative paths."""
+    meshes = tmp_path / "random_urdfs"
+    for name in ("000", "001", "002"):
+        shutil.copytree(Path(pybullet_data.getDataPath()) / "random_urdfs" / name, meshes / name)
+    cfg = Config.model_validate(dict(TINY, name="random_urdfs", families=[
+        {"name": "meshes", "train_geometries": 2, "test_geometries": 1, "dynamics_per_geometry": 1,
+         "mesh_dir": str(meshes)}]))
+    out = tmp_path / "ds"
+    gen.check_inputs(cfg, out)
+    summaries = [gen.run_chunk(cfg, out, i, c) for i, c in enumerate(gen.plan(cfg))]
+    manifest = gen.finish(cfg, out, summaries, wall_s=1.0)
+    objects, grasps, clouds, local = read_all(out)
+    assert manifest["rejected"] == {}
+    assert list(objects["geometry_id"]) == ["000/000", "001/001", "002/002"]
+    assert list(objects["split"]) == ["train", "train", "test"] and set(objects["family"]) == {"meshes"}
+    assert grasps.groupby("object_id").size().tolist() == [6, 6, 6]
+    assert set(grasps["role"]) == {"train", "val", "eval", "pool"}
+    assert clouds.shape == (3, 16, 3) and local.shape == (len(grasps), 8, 3)
+    assert np.abs(clouds).max() * cfg.features.scale < 0.1, "clouds at the URDF scale (metres)"
 
 
 def test_flow_tracks_dataset_and_reuses_it(prefect_harness, tmp_path, tracking_uri):

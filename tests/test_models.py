@@ -13,7 +13,7 @@ from gnp.models.components.grasp_embedding import GraspEmbedder
 from gnp.models.components.pointnet import PointNet
 from gnp.models.config import DYNAMICS_DIM, GRASP_DIM, ModelConfig, TrainConfig
 from gnp.models.gnp import GNP, ObservationModel
-from gnp.models.loss import gnp_loss, kl_diag_gaussian, observation_loss
+from gnp.models.loss import dynamics_nll, gnp_loss, observation_loss
 from gnp.models.modules import GNPModule, ObservationModule
 
 pytestmark = pytest.mark.filterwarnings("ignore:You defined a `validation_step`")
@@ -124,17 +124,6 @@ def test_decoder_chunked_equals_unchunked_and_scales() -> None:
     assert big.shape == (10_000, 200) and torch.isfinite(big).all()
 
 
-def test_kl_zero_for_identical_and_matches_torch() -> None:
-    g = torch.Generator().manual_seed(1)
-    mu_q, mu_p = torch.randn(4, 5, generator=g), torch.randn(4, 5, generator=g)
-    s_q, s_p = torch.rand(4, 5, generator=g) + 0.1, torch.rand(4, 5, generator=g) + 0.1
-    torch.testing.assert_close(kl_diag_gaussian(mu_q, s_q, mu_q, s_q), torch.zeros(4))
-    ref = torch.distributions.kl_divergence(
-        torch.distributions.Normal(mu_q, s_q), torch.distributions.Normal(mu_p, s_p)
-    ).sum(-1)
-    torch.testing.assert_close(kl_diag_gaussian(mu_q, s_q, mu_p, s_p), ref)
-
-
 # ---------------------------------------------------------------- models and losses
 
 
@@ -167,10 +156,32 @@ def test_losses_finite_and_prior_kl_at_t0() -> None:
     emb_t = gnp.embed(batch["object_cloud"], batch["target_grasps"], batch["target_local"])
     mu, sigma = enc.posterior(torch.cat([emb_c, emb_t], 1),
                               torch.cat([batch["context_labels"], batch["target_labels"]], 1))
-    kl_prior = kl_diag_gaussian(mu, sigma, torch.zeros_like(mu), torch.ones_like(sigma)).mean()
+    # KL(N(mu, sigma) || N(0, I)) in closed form
+    kl_prior = 0.5 * (sigma**2 + mu**2 - 1 - 2 * torch.log(sigma)).sum(-1).mean()
     torch.testing.assert_close(terms.kl, kl_prior)
     torch.testing.assert_close(terms.loss, terms.bce + 0.5 * terms.kl / 4)
     assert torch.isfinite(observation_loss(ObservationModel(TINY), batch))
+
+
+def test_dynamics_supervision_term() -> None:
+    """−log q(θ | D) is the Gaussian NLL of the true dynamics; it enters the loss only when
+    weighted, and its gradient reaches the set encoder."""
+    batch = random_batch()
+    mu, sigma = torch.tensor([[0.0] * 5]), torch.tensor([[0.5] * 5])
+    theta = torch.tensor([[0.5, -0.5, 0.0, 1.0, 0.25]])
+    manual = (0.5 * ((theta - mu) / sigma) ** 2 + torch.log(sigma)
+              + 0.5 * torch.log(torch.tensor(2 * torch.pi))).sum(-1)
+    torch.testing.assert_close(dynamics_nll(mu, sigma, theta), manual)
+    gnp = GNP(TINY)
+    torch.manual_seed(0)
+    plain = gnp_loss(gnp, batch, 3)
+    torch.manual_seed(0)
+    supervised = gnp_loss(gnp, batch, 3, dynamics_weight=2.0)
+    torch.testing.assert_close(plain.dynamics_nll, supervised.dynamics_nll)
+    torch.testing.assert_close(supervised.loss, plain.loss + 2.0 * plain.dynamics_nll)
+    supervised.loss.backward()
+    head = [p.grad for p in gnp.encoder.parameters()]
+    assert all(g is not None for g in head) and sum(g.abs().sum() for g in head) > 0
 
 
 def test_module_context_sampling_and_hparams() -> None:

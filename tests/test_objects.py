@@ -1,11 +1,14 @@
-"""Object families (SPEC §1): generated shapes, convex parts, dynamics and the mesh loader."""
+"""Object families (docs/design.md §1): generated shapes, convex parts, dynamics, the mesh loader."""
 
 from __future__ import annotations
 
 import itertools
+import shutil
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
+import pybullet_data
 import pytest
 import trimesh
 from scipy.spatial import Delaunay
@@ -127,9 +130,13 @@ def test_box() -> None:
     g = make_box("b", np.array([0.01, 0.02, 0.07]))
     assert np.allclose(g.extents, [0.01, 0.02, 0.07]) and np.allclose(g.mesh.bounds.mean(axis=0), 0)
     assert len(g.parts) == 1 and np.isclose(g.parts[0].volume, g.mesh.volume)
-    sides = np.array([sample_box("b", np.random.default_rng(s), (0.01, 0.07)).extents
-                      for s in range(50)])
-    assert sides.min() >= 0.01 and sides.max() <= 0.07 and sides.std() > 0.01
+    sides = np.array([sample_box("b", np.random.default_rng(s), (0.04, 0.07), (0.05, 0.16)).extents
+                      for s in range(200)])
+    ordered = np.sort(sides, axis=1)
+    assert ordered[:, :2].min() >= 0.04 and ordered[:, :2].max() <= 0.07
+    assert ordered[:, 2].min() >= 0.05 and ordered[:, 2].max() <= 0.16
+    long_axis = np.bincount(sides.argmax(axis=1), minlength=3)
+    assert long_axis.min() > 40, f"the long side should fall on every axis: {long_axis}"
     with pytest.raises(ValueError, match="positive"):
         make_box("bad", np.array([0.01, -0.02, 0.03]))
 
@@ -229,20 +236,88 @@ def test_load_mesh_dir_repairs_or_rejects_with_reasons(tmp_path: Path) -> None:
     assert all(np.all(p.bounds[0] >= ell.mesh.bounds[0] - 2e-3) for p in ell.parts)
 
 
-def test_load_mesh_dir_options(tmp_path: Path) -> None:
-    trimesh.creation.box(extents=[50.0, 30.0, 20.0]).export(tmp_path / "millimetres.stl")
-    trimesh.creation.box(extents=[50.0, 30.0, 200.0]).export(tmp_path / "tall.stl")
-    geometries, rejections = load_mesh_dir(tmp_path, unit_scale=0.001, max_dimension=0.15)
-    assert [g.geometry_id for g in geometries] == ["millimetres"]
-    assert np.allclose(geometries[0].extents, [0.05, 0.03, 0.02])
-    assert "too large" in rejections[0].reason and "0.15" in rejections[0].reason
+def test_load_mesh_dir_finds_objects_in_nested_collections(tmp_path: Path) -> None:
+    def put(relative: str, mesh: trimesh.Trimesh | None = None, text: str | bytes = "") -> None:
+        path = tmp_path / relative
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if mesh is not None:
+            mesh.export(path)
+        elif isinstance(text, bytes):
+            path.write_bytes(text)
+        else:
+            path.write_text(text)
 
-    def grasp_check(g: Geometry) -> str | None:
-        return "no antipodal grasps" if g.extents.max() > 0.1 else None
+    can = trimesh.creation.cylinder(radius=0.03, height=0.1)
+    put("002_can/google_16k/nontextured.ply", can)  # YCB: one object in three files
+    put("002_can/google_16k/nontextured.stl", can)
+    put("002_can/google_16k/textured.obj", can)
+    put("002_can/google_16k/textured.mtl", text="newmtl x")
+    put("002_can/google_16k/texture_map.png", text="png")
+    put("003_box/google_16k/textured.obj", trimesh.creation.box(extents=[0.05, 0.04, 0.03]))
+    put("02876657/1a7b/models/model_normalized.obj", trimesh.creation.icosphere(radius=0.02))
+    put("02876657/1a7b/models/model_normalized.json", text="{}")
+    put("pkg/meshes/body.stl", trimesh.creation.box(extents=[60.0, 40.0, 20.0]))  # millimetres
+    put("pkg/urdf/body.urdf", text=URDF.format(
+        name="body", extra="",
+        geometry='<mesh filename="package://pkg/meshes/body.stl" scale="0.001 0.001 0.001"/>'))
+    put("broken/bad.obj", text=np.random.default_rng(0).bytes(4096))
+    put(".git/objects/junk.obj", text="junk")
+    put("002_can/.textured.obj", text="junk")
 
-    geometries, rejections = load_mesh_dir(tmp_path, unit_scale=0.001, grasp_check=grasp_check)
-    assert [g.geometry_id for g in geometries] == ["millimetres"]
-    assert rejections[0].path.name == "tall.stl" and "no antipodal grasps" in rejections[0].reason
+    geometries, rejections = load_mesh_dir(tmp_path)
+
+    assert [g.geometry_id for g in geometries] == [
+        "002_can/google_16k/nontextured", "003_box/google_16k/textured",
+        "02876657/1a7b/models/model_normalized", "pkg/urdf/body",
+    ], "one id per object from its relative path; body.stl only through its URDF"
+    by_id = {g.geometry_id: g for g in geometries}
+    assert np.allclose(by_id["pkg/urdf/body"].extents, [0.02, 0.04, 0.06]), "scale, then origin"
+    assert by_id["pkg/urdf/body"].meta["source"] == str(tmp_path / "pkg/urdf/body.urdf")
+    assert np.allclose(by_id["003_box/google_16k/textured"].extents, [0.05, 0.04, 0.03])
+    reasons = {r.path.relative_to(tmp_path).as_posix(): r.reason for r in rejections}
+    assert sorted(reasons) == ["002_can/google_16k/nontextured.stl", "002_can/google_16k/textured.obj",
+                               "02876657/1a7b/models/model_normalized.json", "broken/bad.obj"]
+    for name, reason in reasons.items():
+        assert reason.startswith(f"{name}: "), reason
+    assert "duplicate geometry id '002_can/google_16k/nontextured'" in reasons[
+        "002_can/google_16k/nontextured.stl"]
+    assert "same shape as 002_can/google_16k/nontextured.ply" in reasons[
+        "002_can/google_16k/textured.obj"]
+    assert "unsupported format .json" in reasons["02876657/1a7b/models/model_normalized.json"]
+    assert "empty mesh" in reasons["broken/bad.obj"]
+
+
+def copy_pybullet_objects(out: Path, random_urdfs: tuple[str, ...] = ("000", "001", "002")) -> Path:
+    """Objects that ship in the installed pybullet wheel: a few `random_urdfs/NNN/` folders and the
+    duck (`duck_vhacd.urdf`: visual `duck.obj`, collision `duck_vhacd.obj`, material, texture)."""
+    data = Path(pybullet_data.getDataPath())
+    for name in random_urdfs:
+        shutil.copytree(data / "random_urdfs" / name, out / "random_urdfs" / name)
+    for name in ("duck_vhacd.urdf", "duck_vhacd.obj", "duck.obj", "duck.mtl", "duckCM.png"):
+        shutil.copy(data / name, out / name)
+    return out
+
+
+def _urdf_collision_mesh(urdf: Path) -> tuple[Path, np.ndarray]:
+    mesh = ET.parse(urdf).getroot().find("link/collision/geometry/mesh")
+    return urdf.parent / mesh.get("filename"), np.array([float(v) for v in mesh.get("scale").split()])
+
+
+def test_load_mesh_dir_reads_pybullet_objects_at_their_urdf_scale(tmp_path: Path) -> None:
+    folder = copy_pybullet_objects(tmp_path / "pybullet")
+
+    geometries, rejections = load_mesh_dir(folder)
+
+    assert rejections == []
+    assert [g.geometry_id for g in geometries] == [
+        "duck_vhacd", "random_urdfs/000/000", "random_urdfs/001/001", "random_urdfs/002/002"]
+    for g in geometries:
+        urdf = Path(g.meta["source"])
+        assert urdf.suffix == ".urdf" and urdf.with_suffix("").relative_to(folder).as_posix() == g.geometry_id
+        mesh_file, scale = _urdf_collision_mesh(urdf)
+        raw = trimesh.load(mesh_file, force="mesh", process=False)
+        assert np.allclose(g.extents, raw.extents * scale, rtol=1e-3, atol=1e-5), g.geometry_id
+        assert 0.02 < g.extents.max() < 0.2 and g.mesh.is_watertight and g.parts
 
 
 URDF = """<?xml version="1.0"?>

@@ -80,3 +80,39 @@ def test_train_runs_log_per_epoch_metrics_and_register_models(pipeline_run):
         assert len(history) == 2
     names = {m.name for m in client.search_registered_models()}
     assert {"gnp-boxes-gnp", "gnp-boxes-observation"} <= names
+
+
+def test_a_rerun_of_a_finished_pipeline_adds_nothing(tiny_pipeline):
+    """The same config again, in the same folder and store: no simulation, training, evaluation
+    or registration — the registry's version counts and the run counts stay, no chunk or sweep
+    point is rewritten — and it returns the same results."""
+    import time
+    from collections import Counter
+
+    from flows.pipeline import pipeline
+
+    t = tiny_pipeline
+    client = mlflow.MlflowClient(t.tracking_uri)
+    experiment = client.get_experiment_by_name("tiny-pipeline").experiment_id
+
+    def state():
+        versions = {m.name: len(client.search_model_versions(f"name = '{m.name}'"))
+                    for m in client.search_registered_models()}
+        runs = Counter((r.data.tags["gnp.stage"], r.info.status)
+                       for r in client.search_runs([experiment], max_results=10_000))
+        files = {p: p.stat().st_mtime_ns for folder in ("data", "runs") for p in (t.work / folder).rglob("*")
+                 if p.is_file()}
+        return versions, runs, files
+
+    before = state()
+    start = time.perf_counter()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.chdir(t.work)
+        report = pipeline(t.config, tracking_uri=t.tracking_uri)
+    elapsed = time.perf_counter() - start
+    after = state()
+    assert after[0] == before[0] and set(before[0].values()) == {1}  # one version per model
+    assert after[1] == before[1] and all(status == "FINISHED" for _, status in after[1])
+    assert after[2] == before[2]  # nothing in data/ or runs/ written again
+    assert report == t.report
+    assert elapsed < 25, elapsed

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import shlex
 import shutil
@@ -29,15 +30,14 @@ def test_readme_opens_with_the_two_commands_unmarked():
 
 def test_python_blocks_run_in_order_after_make_run(tiny_pipeline, tmp_path):
     """The blocks as one script, in a folder laid out as `make run` leaves the repository (the
-    smoke config, a trained bundle under runs/smoke-*/); the bundle is the tiny pipeline's."""
+    smoke config, a registry with `gnp-boxes-gnp@champion`); the registry is the tiny pipeline's
+    store, named by MLFLOW_TRACKING_URI."""
     (tmp_path / "configs").mkdir()
     shutil.copy(ROOT / "configs" / "smoke.yaml", tmp_path / "configs")
-    bundle = tmp_path / "runs" / "smoke-tiny" / "boxes-models.pt"
-    bundle.parent.mkdir(parents=True)
-    shutil.copy(tiny_pipeline.report["models"]["boxes"], bundle)
     script = "\n\n".join(blocks("python"))
+    env = os.environ | {"MLFLOW_TRACKING_URI": tiny_pipeline.tracking_uri}
     done = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True,
-                          timeout=300, check=False)
+                          timeout=300, check=False, env=env)
     assert done.returncode == 0, done.stderr[-3000:]
     assert "most feasible grasp under 10 N" in done.stdout
 

@@ -9,13 +9,13 @@ from sklearn.metrics import average_precision_score
 from gnp.data.dataset import GraspDataset
 from gnp.evaluation.reference import REFERENCES, reference_ap, summary
 from gnp.evaluation.runner import prepare
-from gnp.models.bundle import load_bundle
+from gnp.models.registry import load_pair
 
 
 @pytest.fixture(scope="module")
 def tiny(tiny_pipeline):
     root = tiny_pipeline.work / tiny_pipeline.report["dataset"]
-    gnp, observation = load_bundle(tiny_pipeline.work / tiny_pipeline.report["models"]["boxes"])
+    gnp, observation = load_pair(tiny_pipeline.report["models"]["boxes"], tiny_pipeline.tracking_uri)
     return root, observation, prepare(root, gnp, observation, None, ("boxes",))
 
 

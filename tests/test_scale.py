@@ -226,7 +226,7 @@ def test_worker_killed_mid_chunk_is_retried_without_duplicates(prefect_harness, 
 def test_concurrent_sweeps_on_one_sqlite_store_lose_no_runs(prefect_harness, tiny_pipeline, work):
     t = tiny_pipeline
     store_uri = f"sqlite:///{work / 'shared' / 'mlflow.db'}"  # not there yet: both create it
-    models = [f"{fam}={t.work / path}" for fam, path in t.report["models"].items()]
+    models = list(t.report["models"].values())  # registered in the tiny pipeline's store
     procs = []
     for seed in (11, 12):
         doc = t.config.model_dump(mode="json")
@@ -237,8 +237,9 @@ def test_concurrent_sweeps_on_one_sqlite_store_lose_no_runs(prefect_harness, tin
         with open(path.with_suffix(".log"), "wb") as log:
             procs.append(subprocess.Popen(
                 [sys.executable, "-m", "gnp.cli", "sweep", str(path), "--dataset", str(baseline(t)),
-                 "--models", *models, "--tracking-uri", store_uri],
-                cwd=work, stdout=log, stderr=subprocess.STDOUT))
+                 *(a for m in models for a in ("--model", m)), "--tracking-uri", store_uri],
+                cwd=work, stdout=log, stderr=subprocess.STDOUT,
+                env=os.environ | {"MLFLOW_REGISTRY_URI": t.tracking_uri}))
     codes = [p.wait(timeout=400) for p in procs]
     assert codes == [0, 0], "\n".join(work.joinpath(f"concurrent-{seed}.log").read_text()[-3000:]
                                       for seed in (11, 12))
@@ -285,7 +286,7 @@ def test_remote_tracking_server_holds_every_stage(cluster_pipeline, mlflow_serve
 
 
 def test_two_device_training_logs_one_run_per_model(cluster_pipeline, mlflow_server):
-    from gnp.models.bundle import load_bundle
+    from gnp.models.registry import load_pair
 
     client = mlflow.MlflowClient(mlflow_server.uri)
     train = [r for r in _search(mlflow_server, "tiny-cluster") if _tags(r)["gnp.stage"] == "train"]
@@ -299,7 +300,7 @@ def test_two_device_training_logs_one_run_per_model(cluster_pipeline, mlflow_ser
         # 4 training objects in batches of 2: one step per epoch on each of 2 ranks (2 on one)
         last = torch.load(out / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
         assert last["global_step"] == 2
-    gnp, observation = load_bundle(cluster_pipeline["models"]["boxes"])
+    gnp, observation = load_pair(cluster_pipeline["models"]["boxes"], mlflow_server.uri)
     assert sum(p.numel() for p in gnp.parameters()) and sum(p.numel() for p in observation.parameters())
 
 
@@ -313,7 +314,7 @@ def test_outputs_are_shared_with_the_umask_permissions(tiny_pipeline):
     t = tiny_pipeline
     root = t.work / t.report["dataset"]
     sweep = t.work / t.report["sweep"]
-    for path in (root / "chunks" / "00000", root / "manifest.json", Path(t.report["models"]["boxes"]),
+    for path in (root / "chunks" / "00000", root / "manifest.json",
                  sweep / "step_metrics.csv", next((sweep / "points").glob("*.parquet"))):
         path = path if path.is_absolute() else t.work / path
         expected = (0o777 if path.is_dir() else 0o666) & ~mask

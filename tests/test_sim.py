@@ -96,6 +96,61 @@ def test_fast_mode_matches_reference(labeller):
         assert (ref.label(grasps)[0] == fast).all()
 
 
+BLOCK = make_box("block-a", np.array([0.06, 0.14, 0.055]))
+"""Fig. 10's first robot block; grasps close across its 6 cm side (x) at y along the 14 cm side."""
+
+
+def lever_grasps(com_y: float, levers: list[float], forces: list[float]) -> tuple[Grasps, np.ndarray]:
+    """Grasps whose midpoint sits `lever` from the CoM along the long side, on both sides of it,
+    at five heights and from above and below: 20 grasps per (lever, force)."""
+    rows = [(com_y + side * lever, z, up, f, lever) for lever in levers for f in forces
+            for side in (-1, 1) for z in (-0.01, -0.005, 0.0, 0.005, 0.01) for up in (-1.0, 1.0)]
+    y, z, up, force, lever = (np.array(c) for c in zip(*rows, strict=True))
+    n = len(rows)
+    grasps = Grasps(p1=np.stack([np.full(n, -0.03), y, z], axis=1),
+                    p2=np.stack([np.full(n, 0.03), y, z], axis=1),
+                    n1=np.tile([-1.0, 0.0, 0.0], (n, 1)), n2=np.tile([1.0, 0.0, 0.0], (n, 1)),
+                    approach=np.stack([np.zeros(n), np.zeros(n), up], axis=1), force=force)
+    return grasps, lever
+
+
+def test_stable_fraction_rises_with_force_at_a_fixed_lever_arm():
+    """On a long block the CoM's lever arm about the grasp sets the torsion the pads must hold
+    (m·a·r against about 2·μ·F·r_pad), so at a fixed lever arm more force holds more often, and
+    at a fixed force a longer lever arm holds less often. About 300 labels."""
+    levers, forces = [0.015, 0.035], [5.0, 10.0, 15.0, 20.0]
+    com_y = 0.02
+    grasps, lever = lever_grasps(com_y, levers, forces)
+    for friction in (0.2, 0.3):
+        with Labeller(LabelConfig()) as lab:
+            lab.load(BLOCK, Dynamics(0.236, friction, np.array([0.0, com_y, 0.0])))
+            free = ~lab.collides(grasps)
+            y, outcomes = lab.label(grasps[free])
+        force, arm = grasps.force[free], lever[free]
+        table = np.array([[y[(arm == r) & (force == f)].mean() for f in forces] for r in levers])
+        assert (np.diff(table, axis=1) >= 0).all() and (table[:, -1] > table[:, 0]).all(), table
+        assert (table[1] <= table[0]).all() and table[1].sum() < table[0].sum(), table
+        rotation_only = [o for o in outcomes if not o.stable and o.rotation_deg > 10
+                         and o.translation < 0.02]
+        assert rotation_only, "off-CoM grasps fail by turning about the closing axis"
+
+
+def test_translation_only_criterion_passes_turning_grasps():
+    """`criterion: translation` (the authors' labeller as run) never fails a grasp for turning:
+    every grasp that holds under the default criterion holds under it, and some that turn more
+    than 10° (but move under 2 cm) hold only under it."""
+    grasps, _ = lever_grasps(0.02, [0.015, 0.035], [5.0, 10.0])
+    dynamics = Dynamics(0.236, 0.3, np.array([0.0, 0.02, 0.0]))
+    labels = {}
+    for criterion in ("translation_rotation", "translation"):
+        with Labeller(LabelConfig(criterion=criterion)) as lab:
+            lab.load(BLOCK, dynamics)
+            labels[criterion] = lab.label(grasps[~lab.collides(grasps)])[0]
+    ours, as_run = labels["translation_rotation"], labels["translation"]
+    assert (as_run[ours == 1] == 1).all()
+    assert as_run.sum() > ours.sum(), (ours.mean(), as_run.mean())
+
+
 def test_open_gripper_collision():
     """Approaching along the 12 cm axis puts the palm inside the box."""
     g = side_grasps([0.0], [10])
@@ -153,3 +208,15 @@ def test_same_seed_same_labels_across_runs_and_workers():
         assert np.array_equal(a.labels, b.labels) and np.array_equal(a.labels, c.labels)
         assert np.array_equal(a.grasps.p1, b.grasps.p1)
         assert np.array_equal(a.local, c.local) and np.array_equal(a.cloud, b.cloud)
+
+
+def test_bench_sim_labels_pybullets_own_objects_in_both_modes():
+    """`gnp bench sim` on the `meshes` family built from the objects inside the pybullet wheel:
+    both modes label the same grasps; speeds and agreement are reported."""
+    from gnp.bench import sim
+
+    result = sim.run(n_grasps=6, families=("meshes",), per_object=3, workers=1, mesh_objects=3)
+    meshes = result["families"]["meshes"]
+    assert meshes["grasps"] == 6 and meshes["objects"] >= 2
+    assert 0.0 <= meshes["agreement"] <= 1.0
+    assert meshes["labels_per_s_per_core_fast"] > meshes["labels_per_s_per_core_reference"] > 0

@@ -26,9 +26,9 @@ SMALL_MODEL = {"global_widths": [16, 32], "local_widths": [16, 32], "encoder_wid
                "encoder_head_widths": [32], "decoder_widths": [32, 32]}
 TINY = {
     "name": "tiny-train", "seed": 3, "objects_per_chunk": 4,
-    "families": [{"name": "boxes", "train_geometries": 4, "test_geometries": 0,
+    "families": [{"name": "boxes", "train_geometries": 4, "test_geometries": 2,
                   "dynamics_per_geometry": 2}],
-    "grasps": {"train_per_object": 50, "val_per_object": 10, "eval_per_object": 0,
+    "grasps": {"train_per_object": 50, "val_per_object": 10, "eval_per_object": 60,
                "pool_per_object": 0},
     "features": {"global_points": 32, "local_points": 16},
     "model": SMALL_MODEL,
@@ -49,13 +49,14 @@ def uri(tmp_path_factory: pytest.TempPathFactory) -> str:
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory: pytest.TempPathFactory, uri: str) -> tuple[Path, str]:
-    """8 training objects × (50 train + 10 val) grasps, tracked as a dataset run."""
+    """8 training objects × (50 train + 10 val) grasps and 4 test objects × 60 evaluation
+    grasps (for the latent probe), tracked as a dataset run."""
     from flows.generate import track_dataset
 
     cfg, root = tiny(), tmp_path_factory.mktemp("dataset")
     summaries = [gen.run_chunk(cfg, root, i, c) for i, c in enumerate(gen.plan(cfg))]
     manifest = gen.finish(cfg, root, summaries, wall_s=1.0)
-    return root, track_dataset(cfg, root, manifest, uri)
+    return root, track_dataset.fn(cfg, root, manifest, uri)
 
 
 @pytest.fixture(scope="module")
@@ -117,6 +118,20 @@ def test_registered_model_reloads_with_identical_predictions(
             args = [batch[k][:n_objects] for k in GNPPredictor.input_names]
             args[1:4] = [a[:, :n_context] for a in args[1:4]]
             assert torch.equal(reloaded(*args), original(*args))
+
+
+def test_latent_probe_is_logged_and_blind_without_context(trained: TrainResult, uri: str) -> None:
+    """On the test objects: with no grasp every posterior is the prior, so the linear read-out
+    predicts the training mean (R² ≤ 0 up to noise) and a sibling's posterior scores the same."""
+    probe = trained.probe
+    assert {f"{w}_ctx_{k}" for w in ("com_r2", "mass_r2", "friction_r2", "ap_own", "ap_other")
+            for k in (0, 5, 10)} == probe.keys()
+    assert probe["com_r2_ctx_0"] <= 0.05 and probe["mass_r2_ctx_0"] <= 0.05
+    assert probe["ap_own_ctx_0"] == probe["ap_other_ctx_0"]
+    assert 0 < probe["ap_own_ctx_10"] <= 1
+    logged = mlflow.MlflowClient(uri).get_run(trained.run_id).data.metrics
+    assert logged["probe/com_r2_ctx_10"] == pytest.approx(probe["com_r2_ctx_10"])
+    assert "eval/ap_obj_ctx_50" in logged and 0 < trained.evaluation["ap_obj_ctx_50"] <= 1
 
 
 def test_posterior_contracts_with_context(trained: TrainResult) -> None:

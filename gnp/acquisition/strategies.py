@@ -1,7 +1,8 @@
 """Pick the next adaptation grasp from a pool: the argmax of a strategy's scores, ties at random.
 
-Strategies by name (SPEC §6): "random", and "ig" — information gain (Eq. 2) for the amortized
-belief, weighted BALD for particle filters. Any `score(belief, candidates) -> [M]` also works.
+Strategies by name (docs/design.md §7): "random", and "ig" — information gain (Eq. 2) for the
+amortized belief, weighted BALD for particle filters. Any `score(belief, candidates) -> [M]` also
+works.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 Everything comes from the tracking store (a local SQLite file or a remote server): step metrics
 are rebuilt from the `evaluate` child runs' metric histories, the timing and Fig. 10 tables are
 the `sweep` run's artifacts, training curves are the `train` runs' per-epoch metrics, and the
-dataset summary is the `dataset` run's metrics (SPEC §8 names throughout).
+dataset summary is the `dataset` run's metrics (docs/design.md §9 names throughout).
 """
 
 from __future__ import annotations

@@ -49,7 +49,8 @@ def compare_table(a: pd.DataFrame, b: pd.DataFrame, labels: tuple[str, str]) -> 
 
 
 def training_summary(runs: list) -> pd.DataFrame:
-    """One row per `train` run: epochs, best validation BCE and the held-out AP it was evaluated at."""
+    """One row per `train` run: epochs, best validation BCE, the held-out AP it was evaluated at
+    and, for the GNP, the latent probe (`gnp.evaluation.probe`) on the test objects."""
     rows = []
     for run in runs:
         m, kind = run.data.metrics, run.data.tags.get("gnp.kind", "")
@@ -57,15 +58,22 @@ def training_summary(runs: list) -> pd.DataFrame:
             sizes = sorted(int(k.rsplit("_", 1)[1]) for k in m if k.startswith("eval/ap_ctx_"))
             ap = ", ".join([f"t={k}: {m[f'eval/ap_ctx_{k}']:.3f}" for k in sizes]
                            + ([f"z=0: {m['eval/ap_z0']:.3f}"] if "eval/ap_z0" in m else []))
+            probe_sizes = sorted(int(k.rsplit("_", 1)[1]) for k in m if k.startswith("probe/com_r2_ctx_"))
+            probe = ", ".join(
+                f"k={k}: CoM R² {m[f'probe/com_r2_ctx_{k}']:.2f}, AP own {m[f'probe/ap_own_ctx_{k}']:.3f}"
+                f" / other {m[f'probe/ap_other_ctx_{k}']:.3f}" for k in probe_sizes)
         else:
             ap = f"true dynamics: {m['eval/ap_dynamics']:.3f}" if "eval/ap_dynamics" in m else ""
+            probe = ""
         rows.append({"family": run.data.tags.get("gnp.family", ""),
                      "model": "GNP" if kind == "gnp" else "observation model",
                      "epochs": int(m["epoch"]) + 1 if "epoch" in m else None,
                      "best val BCE": m.get("best/val_bce"), "val AP": m.get("val/ap"),
-                     "validation AP (t context grasps)": ap})
+                     "validation AP (t context grasps)": ap,
+                     "latent probe, test objects (k grasps)": probe})
     return pd.DataFrame(rows, columns=["family", "model", "epochs", "best val BCE", "val AP",
-                                       "validation AP (t context grasps)"]).astype({"epochs": "Int64"})
+                                       "validation AP (t context grasps)",
+                                       "latent probe, test objects (k grasps)"]).astype({"epochs": "Int64"})
 
 
 METRIC_NAMES = {"ap_median": "AP median", "success_f20": "success ≤20 N", "success_f10": "success ≤10 N",

@@ -186,16 +186,22 @@ def random_problem(
 
 def run_on_dataset(dataset_root: str, bundle: str, family: str | None = None, n_objects: int = 100,
                    **kwargs) -> dict:
-    """`run` on real test objects (their candidate pools) with a trained model bundle.
+    """`run` on real test objects (their candidate pools) with trained models: a registry URI
+    of a GNP (`models:/gnp-boxes-gnp@champion`) or a bundle file.
 
     The PF prior box spans every object's CoM box (normalised bounding box of its cloud) and
     the full mass and friction ranges.
     """
     from gnp.evaluation.runner import prepare
     from gnp.inference.models import GNPModel, ObservationLikelihood
-    from gnp.models.bundle import load_bundle
+    if str(bundle).startswith("models:/"):  # a registered GNP and its observation model
+        from gnp.models.registry import load_pair
 
-    gnp, observation = load_bundle(bundle)
+        gnp, observation = load_pair(str(bundle))
+    else:  # an offline bundle file (`gnp.models.bundle`)
+        from gnp.models.bundle import load_bundle
+
+        gnp, observation = load_bundle(bundle)
     tests = prepare(dataset_root, gnp, observation, n_objects, None if family is None else (family,))
     objects = [BenchObject(g.pool_inputs, p.pool_inputs, torch.as_tensor(g.pool_labels, dtype=torch.float32))
                for g, p in zip(tests.gnp, tests.pf, strict=True)]

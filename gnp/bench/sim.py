@@ -1,17 +1,23 @@
 """`gnp bench sim`: labelling speed, fast vs reference mode on the same grasps, and agreement.
 
 Per family, objects are made exactly as the dataset makes them (same geometries, dynamics and
-grasp distribution); each grasp is labelled by both modes in the same process. Agreement is
+grasp distribution); each grasp is labelled by both modes in the same process. The `meshes`
+family is read from the objects that ship inside the pybullet wheel (`random_urdfs`, the
+first `MESH_OBJECTS` of them), so the bench runs the same on any machine. Agreement is
 reported overall and away from the slip threshold F* = m·a / (2μ), where labels are chaotic
-(SPEC §2): "away" means |F / F* − 1| > 0.25.
+(docs/design.md §3): "away" means |F / F* − 1| > 0.25.
 """
 
 from __future__ import annotations
 
+import shutil
+import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 import numpy as np
+import pybullet_data
 
 from gnp.config import Config
 from gnp.data.objects import ObjectSpec, geometry_for
@@ -20,20 +26,37 @@ from gnp.sim.grasps import GraspError, sample_grasps
 from gnp.sim.labeller import Labeller
 
 AWAY_FROM_THRESHOLD = 0.25
+MESH_OBJECTS = 40
 
 
-def _bench_family(family: str, n_grasps: int, per_object: int, seed: int) -> dict:
-    cfg = Config.model_validate({
-        "name": "bench-sim", "seed": seed,
-        "families": [{"name": family, "train_geometries": 10_000, "test_geometries": 0}],
-    })
+def pybullet_meshes(out: Path, count: int = MESH_OBJECTS) -> Path:
+    """A `meshes` folder of the first `count` objects of pybullet's `random_urdfs` (copied)."""
+    source = Path(pybullet_data.getDataPath()) / "random_urdfs"
+    for folder in sorted(p for p in source.iterdir() if p.is_dir())[:count]:
+        shutil.copytree(folder, out / folder.name, dirs_exist_ok=True)
+    return out
+
+
+def _bench_family(family: str, n_grasps: int, per_object: int, seed: int, mesh_objects: int) -> dict:
+    with tempfile.TemporaryDirectory(prefix="gnp-bench-meshes-") as tmp:
+        meshes = family == "meshes"
+        extra = {"mesh_dir": str(pybullet_meshes(Path(tmp), mesh_objects))} if meshes else {}
+        count = mesh_objects if meshes else 10_000
+        cfg = Config.model_validate({
+            "name": "bench-sim", "seed": seed,
+            "families": [{"name": family, "train_geometries": count, "test_geometries": 0, **extra}],
+        })
+        return _bench(cfg, family, n_grasps, per_object, seed, count)
+
+
+def _bench(cfg: Config, family: str, n_grasps: int, per_object: int, seed: int, count: int) -> dict:
     fast = Labeller(cfg.label)
     ref = Labeller(cfg.label.model_copy(update={"mode": "reference"}))
     y_fast, y_ref, ratio = [], [], []
     wall = {"fast": 0.0, "reference": 0.0}
     cpu = {"fast": 0.0, "reference": 0.0}
     index = 0
-    while sum(len(y) for y in y_fast) < n_grasps:
+    while sum(len(y) for y in y_fast) < n_grasps and index < count:
         spec = ObjectSpec(family, "train", index, 0)
         index += 1
         geometry = geometry_for(cfg.family(family), spec.geometry_index, seed)
@@ -75,10 +98,11 @@ def _bench_family(family: str, n_grasps: int, per_object: int, seed: int) -> dic
     }
 
 
-def run(n_grasps: int = 500, families: tuple[str, ...] = ("boxes", "shapenet_style"),
-        per_object: int = 10, seed: int = 0, workers: int = 2) -> dict:
+def run(n_grasps: int = 500, families: tuple[str, ...] = ("boxes", "shapenet_style", "meshes"),
+        per_object: int = 10, seed: int = 0, workers: int = 2,
+        mesh_objects: int = MESH_OBJECTS) -> dict:
     """Benchmark each family (one process per family, at most `workers` at a time)."""
-    args = [(f, n_grasps, per_object, seed) for f in families]
+    args = [(f, n_grasps, per_object, seed, mesh_objects) for f in families]
     if workers <= 1 or len(families) == 1:
         results = [_bench_family(*a) for a in args]
     else:

@@ -1,9 +1,9 @@
 """`gnp bench train`: training throughput and inference latency of a GNP of the configured sizes.
 
-On random inputs of the dataset's shapes (default: SPEC §3 clouds, the paper's 16 objects × 50
-grasps a batch): grasps/s of one Eq. 1 training step (forward, backward, Adam), the latency of
-one encoder pass (embed an object's context and compute q(z | D)) and of decoder scoring of
-10,000 latent samples × 200 grasps (grasp features computed once, as in belief updates). On the
+On random inputs of the dataset's shapes (default: the docs/design.md §4 clouds, the paper's 16
+objects × 50 grasps a batch): grasps/s of one Eq. 1 training step (forward, backward, Adam), the
+latency of one encoder pass (embed an object's context and compute q(z | D)) and of decoder scoring
+of 10,000 latent samples × 200 grasps (grasp features computed once, as in belief updates). On the
 CPU and, when present, on the GPU; mean ± std over repeats after warm-up.
 """
 

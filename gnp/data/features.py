@@ -1,4 +1,4 @@
-"""Model inputs from geometry and grasps (SPEC §3).
+"""Model inputs from geometry and grasps (docs/design.md §4).
 
 - global cloud: `global_points` surface points in the object frame;
 - local cloud per grasp: surface points within `local_radius` of either contact, in the

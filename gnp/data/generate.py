@@ -38,7 +38,15 @@ def dataset_hash(cfg: Config) -> str:
 
 
 def default_out(cfg: Config) -> Path:
-    return DEFAULT_ROOT / f"{cfg.name}-{dataset_hash(cfg)}"
+    """`data/NAME-HASH`, or a finished dataset of the same hash made under another config name
+    (model and evaluation variants of one experiment share its data)."""
+    digest = dataset_hash(cfg)
+    own = DEFAULT_ROOT / f"{cfg.name}-{digest}"
+    if not (own / store.MANIFEST).is_file():
+        for other in sorted(DEFAULT_ROOT.glob(f"*-{digest}")):
+            if (other / store.MANIFEST).is_file():
+                return other
+    return own
 
 
 def check_inputs(cfg: Config, out: Path) -> None:

@@ -53,7 +53,7 @@ def object_specs(cfg: Config) -> list[ObjectSpec]:
 
 
 def role_counts(cfg: Config, split: Split) -> dict[str, int]:
-    """How many grasps of each role an object of this split gets (SPEC §2)."""
+    """How many grasps of each role an object of this split gets (docs/design.md §2)."""
     g = cfg.grasps
     if split == "train":
         return {"train": g.train_per_object, "val": g.val_per_object}

@@ -1,4 +1,4 @@
-"""The dataset directory (SPEC §8) and its chunks, written atomically.
+"""The dataset directory (docs/design.md §9) and its chunks, written atomically.
 
     <root>/manifest.json      config, content hash, counts, package versions (written last)
     <root>/objects.parquet    one row per object
@@ -59,7 +59,7 @@ def write_json(path: Path, data: dict) -> None:
 
 
 def tables(objects: list[LabelledObject]) -> tuple[pd.DataFrame, pd.DataFrame, np.ndarray, np.ndarray]:
-    """Rows and arrays of labelled objects, in SPEC §8 layout."""
+    """Rows and arrays of labelled objects, in the docs/design.md §9 layout."""
     obj_rows, grasp_frames = [], []
     for o in objects:
         d, g = o.dynamics, o.grasps

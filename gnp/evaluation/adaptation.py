@@ -1,6 +1,6 @@
 """The adaptation loop of the paper (§V): acquire grasps one at a time, measure after each.
 
-Protocol (SPEC §6): one random grasp from the candidate pool, then each step a fresh pool of
+Protocol (docs/design.md §8): one random grasp from the candidate pool, then each step a fresh pool of
 `pool_size` unused candidates, from which the strategy picks one; only the chosen grasp's label
 is revealed. Every step records the belief-update wall and CPU time; after the steps listed in
 `steps` (number of adaptation grasps so far) the belief is also scored on the evaluation grasps:

@@ -25,7 +25,7 @@ from gnp.models.gnp import GNP, ObservationModel
 
 @dataclass(frozen=True)
 class Method:
-    """One evaluated configuration (SPEC §8 params: method, strategy, n_particles)."""
+    """One evaluated configuration (docs/design.md §9 params: method, strategy, n_particles)."""
 
     method: str
     strategy: str
@@ -116,7 +116,8 @@ def run(method: Method, tests: TestSet, gnp: GNP, observation: ObservationModel,
 
 
 def aggregate(per_object: pd.DataFrame, planner: str) -> pd.DataFrame:
-    """SPEC §8 step metrics of one planner: AP quartiles, success rates, min-force success/regret."""
+    """Step metrics (docs/design.md §9) of one planner: AP quartiles, success rates, min-force
+    success and regret."""
     if planner not in PLANNERS:
         raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
     g = per_object[per_object["scored"]].groupby("step")

@@ -59,6 +59,18 @@ class SweepStore:
         acquired = json.loads(self._path(family, method, ".acquired.json").read_text())
         return records, acquired
 
+    def save_times(self, family: str, method: Method, start: float, end: float) -> None:
+        """When the point's evaluation ran (Unix seconds): its evaluate runs' start and end."""
+        with open_atomic(self._path(family, method, ".times.json")) as f:
+            json.dump({"start": start, "end": end}, f)
+
+    def times(self, family: str, method: Method) -> tuple[float, float] | None:
+        path = self._path(family, method, ".times.json")
+        if not path.is_file():
+            return None
+        t = json.loads(path.read_text())
+        return t["start"], t["end"]
+
     def path(self, family: str, method: Method) -> Path:
         return self._path(family, method, ".parquet")
 
@@ -71,7 +83,7 @@ class SweepStore:
 
 
 def point_params(family: str, method: Method, planner: str) -> dict[str, str]:
-    """SPEC §8 params of an evaluation run."""
+    """docs/design.md §9 params of an evaluation run."""
     return {"method": method.method, "strategy": method.strategy,
             "n_particles": str(method.n_particles), "pf_method": method.pf_method if method.method == "pf" else "",
             "replay": str(method.replay), "planner": planner, "family": family, "point": method.key}

@@ -1,4 +1,5 @@
-"""Particle-filter beliefs over the normalised dynamics, from a uniform prior box (SPEC §5).
+"""Particle-filter beliefs over the normalised dynamics, from a uniform prior box
+(docs/design.md §6).
 
 `sis` reweights the prior particles by every observation (what the original experiments ran);
 `ibis` is Chopin's (2002) iterated batch importance sampling: after each observation, if the ESS

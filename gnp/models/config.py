@@ -1,4 +1,4 @@
-"""Hyper-parameters of the neural models (SPEC §4) and of their training."""
+"""Hyper-parameters of the neural models (docs/design.md §5) and of their training."""
 
 from __future__ import annotations
 
@@ -34,10 +34,13 @@ class ModelConfig(_Strict):
 
 
 class TrainConfig(_Strict):
-    """Optimisation and context sampling (paper Eq. 1, SPEC §4)."""
+    """Optimisation and context sampling (paper Eq. 1, docs/design.md §5)."""
 
     lr: float = Field(default=1e-3, gt=0)
     kl_weight: float = Field(default=1.0, ge=0)
+    dynamics_weight: float = Field(default=0.0, ge=0)
+    """Weight of the auxiliary −log q(θ_true | D) per training object (`gnp.models.loss`);
+    0 = the paper's plain ELBO. Needs latent_dim ≥ 5: the first five dims read as θ."""
     kl_warmup_steps: int = Field(default=0, ge=0)
     """Linear ramp of the KL weight from 0 over this many steps; 0 = off."""
     full_context: tuple[int, int] | None = None

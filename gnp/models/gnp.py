@@ -1,4 +1,4 @@
-"""The Grasp Neural Process and the particle-filter observation model (SPEC §4).
+"""The Grasp Neural Process and the particle-filter observation model (docs/design.md §5).
 
 Both are a `GraspEmbedder` plus a split-first-layer `Decoder`; the GNP conditions the decoder on a
 learned latent z ~ q(z | D) from its `Encoder`, the observation model on the normalised true

@@ -1,4 +1,5 @@
-"""Training objectives: the GNP's negative ELBO (paper Eq. 1) and plain BCE for the PF model."""
+"""Training objectives: the GNP's negative ELBO (paper Eq. 1), optionally with dynamics
+supervision, and plain BCE for the PF model (docs/design.md §5)."""
 
 from __future__ import annotations
 
@@ -7,32 +8,41 @@ from typing import NamedTuple
 import torch
 import torch.nn.functional as F
 from torch import Tensor
+from torch.distributions import Normal, kl_divergence
 
 from gnp.models.gnp import GNP, Batch, ObservationModel
 
 
 class LossTerms(NamedTuple):
-    """`loss` is what is minimised; `bce` is per target grasp, `kl` per object (nats)."""
+    """`loss` is what is minimised; `bce` is per target grasp, `kl` and `dynamics_nll` per
+    object (nats)."""
 
     loss: Tensor
     bce: Tensor
     kl: Tensor
+    dynamics_nll: Tensor
 
 
-def kl_diag_gaussian(mu_q: Tensor, sigma_q: Tensor, mu_p: Tensor, sigma_p: Tensor) -> Tensor:
-    """KL(N(mu_q, sigma_q²) ‖ N(mu_p, sigma_p²)) of diagonal Gaussians, summed over dim -1."""
-    log_ratio = torch.log(sigma_q) - torch.log(sigma_p)
-    ratio2 = torch.exp(2 * log_ratio)
-    return 0.5 * (ratio2 + ((mu_q - mu_p) / sigma_p) ** 2 - 1 - 2 * log_ratio).sum(-1)
+def dynamics_nll(mu: Tensor, sigma: Tensor, dynamics: Tensor) -> Tensor:
+    """−log q(θ | D) of the true normalised dynamics θ `[B, 5]` under the first 5 dims of q `[B]`."""
+    d = dynamics.shape[-1]
+    return -Normal(mu[..., :d], sigma[..., :d]).log_prob(dynamics).sum(-1)
 
 
-def gnp_loss(model: GNP, batch: Batch, partial_size: int, kl_weight: float = 1.0) -> LossTerms:
-    """Negative ELBO of Eq. 1 per target grasp: mean BCE + kl_weight · KL / M.
+def gnp_loss(model: GNP, batch: Batch, partial_size: int, kl_weight: float = 1.0,
+             dynamics_weight: float = 0.0) -> LossTerms:
+    """Negative ELBO of Eq. 1 per target grasp: mean BCE + kl_weight · KL / M, plus
+    dynamics_weight · −log q(θ | D) per object when asked.
 
     D_T = all context grasps ∪ all targets; D_t = the first `partial_size` context grasps (the
     caller shuffles); q(z | D_0) = N(0, I). BCE is of the target labels under one reparameterised
     z ~ q(z | D_T) per object. Dividing the per-object KL by M keeps the ELBO's balance of
     Σ_targets log p against one KL while reporting a per-grasp loss.
+
+    The auxiliary term (docs/design.md §5, "dynamics supervision") is the mean over objects of the
+    Gaussian NLL of each training object's true dynamics under q(z | D_T) and, for t > 0,
+    q(z | D_t): it ties the first five latent dimensions to CoM, mass and friction, which the
+    ELBO alone lets the latent ignore.
     """
     enc = model.encoder
     obj = model.embedder.embed_object(batch["object_cloud"])
@@ -47,8 +57,18 @@ def gnp_loss(model: GNP, batch: Batch, partial_size: int, kl_weight: float = 1.0
     z = mu_full + sigma_full * torch.randn_like(mu_full)
     logits = model.logits(tgt, z.unsqueeze(1)).squeeze(1)
     bce = F.binary_cross_entropy_with_logits(logits, batch["target_labels"].to(logits.dtype))
-    kl = kl_diag_gaussian(mu_full, sigma_full, mu_t, sigma_t).mean()
-    return LossTerms(bce + kl_weight * kl / logits.shape[-1], bce, kl)
+    kl = kl_divergence(Normal(mu_full, sigma_full), Normal(mu_t, sigma_t)).sum(-1).mean()
+    loss = bce + kl_weight * kl / logits.shape[-1]
+    theta = batch["dynamics"]
+    if mu_full.shape[-1] < theta.shape[-1]:  # a latent too small to read as the dynamics
+        return LossTerms(loss, bce, kl, torch.full_like(kl, float("nan")))
+    nll = dynamics_nll(mu_full, sigma_full, theta)
+    if partial_size > 0:
+        nll = 0.5 * (nll + dynamics_nll(mu_t, sigma_t, theta))
+    nll = nll.mean()
+    if dynamics_weight > 0:
+        loss = loss + dynamics_weight * nll
+    return LossTerms(loss, bce, kl, nll.detach())
 
 
 def observation_loss(model: ObservationModel, batch: Batch) -> Tensor:

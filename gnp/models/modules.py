@@ -101,11 +101,11 @@ class GNPModule(_Module):
     def training_step(self, batch: Batch, batch_idx: int) -> Tensor:
         sliced, t = self.sample_context(batch)
         weight = self.kl_weight()
-        terms = gnp_loss(self.model, sliced, t, weight)
+        terms = gnp_loss(self.model, sliced, t, weight, self.train_config.dynamics_weight)
         self.log_dict(
             {
                 "train/loss": terms.loss, "train/bce": terms.bce, "train/kl": terms.kl,
-                "train/kl_weight": weight,
+                "train/kl_weight": weight, "train/dynamics_nll": terms.dynamics_nll,
             },
             on_step=False, on_epoch=True, batch_size=batch["object_cloud"].shape[0], sync_dist=True,
         )

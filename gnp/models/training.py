@@ -24,6 +24,7 @@ import shutil
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 import warnings
 from collections.abc import Iterable, Sequence
@@ -45,8 +46,11 @@ from sklearn.metrics import average_precision_score
 from torch import Tensor, nn
 
 from gnp import tracking
+from gnp.models import registry
 from gnp.config import Config, ConfigError
+from gnp.data.dataset import GraspDataset
 from gnp.data.store import write_json
+from gnp.evaluation.probe import latent_probe
 from gnp.models.components.decoder import Decoder
 from gnp.models.config import RUNTIME_TRAIN_FIELDS
 from gnp.models.datamodule import GraspDataModule, check_compatible
@@ -87,6 +91,10 @@ class TrainResult:
     epochs: int
     """Epochs completed, counting those before a resume."""
     evaluation: dict[str, float] = field(default_factory=dict)
+    probe: dict[str, float] = field(default_factory=dict)
+    """The latent probe on the dataset's test objects (`gnp.evaluation.probe`); empty without any."""
+    reused: bool = False
+    """A finished, registered training found again: nothing was trained, evaluated or registered."""
 
 
 def registered_name(family: str, kind: Kind) -> str:
@@ -165,12 +173,22 @@ def _ap(labels: list[Tensor], probs: list[Tensor]) -> float:
     return float(average_precision_score(y, torch.cat([p.flatten() for p in probs]).numpy()))
 
 
+def _median_object_ap(labels: list[Tensor], probs: list[Tensor]) -> float:
+    """Median over objects (rows) with a stable target of each object's own AP."""
+    y, p = torch.cat(labels).numpy(), torch.cat(probs).numpy()
+    aps = [average_precision_score(yi, pi) for yi, pi in zip(y, p, strict=True) if yi.any()]
+    return float(np.median(aps)) if aps else float("nan")
+
+
 @torch.no_grad()
 def evaluate_gnp(model: GNP, batches: Iterable[Batch], contexts: Sequence[int] = EVAL_CONTEXTS,
                  samples: int = EVAL_SAMPLES, seed: int = 0) -> dict[str, float]:
-    """`ap_ctx_k`, `sigma_ctx_k` for each context size k all objects have, and `ap_z0`.
+    """`ap_ctx_k` (pooled over objects), `ap_obj_ctx_k` (median per-object AP), `sigma_ctx_k`
+    for each context size k all objects have, and `ap_z0`.
 
-    The context is the first k of an object's train grasps, the targets its val grasps.
+    The context is the first k of an object's train grasps, the targets its val grasps. Pooled
+    AP rewards a latent that only shifts each object's overall stability level; per-object AP
+    only rises when the posterior reorders an object's own grasps.
     """
     model.eval()
     g = torch.Generator().manual_seed(seed)
@@ -200,6 +218,7 @@ def evaluate_gnp(model: GNP, batches: Iterable[Batch], contexts: Sequence[int] =
     for k in contexts:
         if smallest is not None and k <= smallest:
             out[f"ap_ctx_{k}"] = _ap(labels, probs[k])
+            out[f"ap_obj_ctx_{k}"] = _median_object_ap(labels, probs[k])
             out[f"sigma_ctx_{k}"] = float(torch.cat(sigmas[k]).mean())
     out["ap_z0"] = _ap(labels, prior)
     return out
@@ -266,6 +285,19 @@ def _dataset_run(client: mlflow.MlflowClient, dataset_hash: str) -> str | None:
     return runs[0].info.run_id if runs else None
 
 
+def _close_stale_run(client: mlflow.MlflowClient, out: Path) -> None:
+    """Mark the run recorded in `out` KILLED if it is still RUNNING: its process died (killed
+    before its first checkpoint, or its run is not continued) and could not end it."""
+    try:
+        run = client.get_run((out / RUN_ID_FILE).read_text().strip())
+    except (OSError, MlflowException):
+        return
+    if run.info.status == "RUNNING":
+        log.warning("MLflow run %s of %s was left RUNNING by a killed training: marked KILLED",
+                    run.info.run_id, out)
+        client.set_terminated(run.info.run_id, "KILLED")
+
+
 def _logger(cfg: Config, kind: Kind, family: str, manifest: dict, root: Path, out: Path,
             uri: str, resuming: bool) -> tuple[MLFlowLogger, bool]:
     """The MLflow logger of this training, and whether its run is new (no run is started yet).
@@ -284,8 +316,9 @@ def _logger(cfg: Config, kind: Kind, family: str, manifest: dict, root: Path, ou
     if previous is not None and all(previous.data.params.get(k, v) == v
                                     for k, v in params.items()):
         return MLFlowLogger(tracking_uri=uri, run_id=previous.info.run_id), False
+    _close_stale_run(client, out)
     tags = {"gnp.stage": "train", "gnp.kind": kind, "gnp.family": family,
-            "gnp.config_hash": cfg.hash(), "gnp.dataset_hash": manifest["dataset_hash"],
+            **tracking.lineage_tags(cfg), "gnp.dataset_hash": manifest["dataset_hash"],
             "gnp.dataset_path": str(root.resolve()), "gnp.out_dir": str(out.resolve())}
     if (dataset_run := _dataset_run(client, manifest["dataset_hash"])) is not None:
         tags["gnp.dataset_run_id"] = dataset_run
@@ -312,14 +345,19 @@ def _signature(kind: Kind, example: tuple[np.ndarray, ...]) -> ModelSignature:
 
 def _log_model(kind: Kind, model: GNP | ObservationModel, example_batch: Batch,
                name: str) -> mlflow.models.model.ModelInfo:
-    """Log the predictor of `model` (torch.export format) in the active run and register it."""
+    """Log the predictor of `model` (torch.export format) in the active run and register it.
+
+    The model's own weights and config go with it (`extra_files/weights.pt`), from which
+    `gnp.models.registry` rebuilds the full GNP or observation model for evaluation."""
     predictor = (GNPPredictor(model) if kind == "gnp" else ObservationPredictor(model)).eval()
     example = _example(kind, example_batch)
     requirements = [f"{p}=={metadata.version(p)}" for p in ("torch", "numpy", "mlflow")]
-    return mlflow.pytorch.log_model(
-        predictor, name=kind, input_example=example, signature=_signature(kind, example),
-        registered_model_name=name, pip_requirements=requirements,
-    )
+    with tempfile.TemporaryDirectory() as tmp:
+        weights = registry.save_weights(Path(tmp) / registry.WEIGHTS_FILE, kind, model)
+        return mlflow.pytorch.log_model(
+            predictor, name=kind, input_example=example, signature=_signature(kind, example),
+            registered_model_name=name, pip_requirements=requirements, extra_files=[str(weights)],
+        )
 
 
 class EpochProgress(Callback):
@@ -438,6 +476,38 @@ def fit_rank(spec: Path) -> None:
     fit(trainer, best, module, data, start, out / FINISHED_FILE)
 
 
+def _reused(cfg: Config, kind: Kind, family: str, out: Path, uri: str) -> TrainResult | None:
+    """The result of a finished training whose run and registered version exist and whose
+    params are `cfg`'s: a rerun then evaluates, logs and registers nothing."""
+    finished = out / FINISHED_FILE
+    if not finished.is_file():
+        return None
+    client = mlflow.MlflowClient(uri)
+    try:
+        run = client.get_run((out / RUN_ID_FILE).read_text().strip())
+    except (OSError, MlflowException):
+        return None
+    params = tracking.flatten(cfg.model_dump(mode="json"))
+    name = registered_name(family, kind)
+    if run.info.status != "FINISHED" or any(run.data.params.get(k, v) != v for k, v in params.items()):
+        return None
+    mv = registry.find_version(client, name, run.info.run_id)
+    if mv is None:
+        return None
+    done = json.loads(finished.read_text())
+    metrics = run.data.metrics
+    log.info("%s/%s already trained and registered (%d epochs): reusing %s", family, kind,
+             done["epochs"], registry.version_uri(mv))
+    return TrainResult(
+        kind=kind, family=family, tracking_uri=uri, experiment=cfg.name, run_id=run.info.run_id,
+        model_uri=registry.version_uri(mv), registered_name=name, version=str(mv.version),
+        best_checkpoint=Path(done["best_checkpoint"]), best_val_bce=done["best_val_bce"],
+        epochs=done["epochs"],
+        evaluation={k.removeprefix("eval/"): v for k, v in metrics.items() if k.startswith("eval/")},
+        probe={k.removeprefix("probe/"): v for k, v in metrics.items() if k.startswith("probe/")},
+        reused=True)
+
+
 def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
           tracking_uri: str | None = None, out_dir: str | Path | None = None,
           resume: bool = True, family: str | None = None,
@@ -468,10 +538,13 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
     start = _resume_point(module, ckpt_dir) if resume else None
 
     uri = tracking.tracking_uri(tracking_uri)
+    if start is not None and (reused := _reused(cfg, kind, family, out, uri)) is not None:
+        return reused
     logger, new_run = _logger(cfg, kind, family, manifest, root, out, uri, start is not None)
     trainer, best = _trainer(cfg, logger, ckpt_dir, out, f"{family}/{kind}", callbacks)  # checks devices
     if new_run:
         logger.log_hyperparams(tracking.flatten(cfg.model_dump(mode="json")))
+        tracking.log_dataset(mlflow.MlflowClient(uri), logger.run_id, root, "train")
     out.mkdir(parents=True, exist_ok=True)
     (out / RUN_ID_FILE).write_text(logger.run_id)
     ranks = len(trainer.device_ids) * trainer.num_nodes
@@ -491,23 +564,36 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
     best_path, best_bce, epochs = Path(done["best_checkpoint"]), done["best_val_bce"], done["epochs"]
     trained = type(module).load_from_checkpoint(best_path, map_location="cpu").model.eval()
     batches = list(data.val_dataloader())
+    probe: dict[str, float] = {}
     if kind == "gnp":
         evaluation = evaluate_gnp(trained, batches, seed=cfg.seed)
+        test = GraspDataset(root, "test", ("eval",), (family,))
+        if len(test):
+            probe = latent_probe(trained, data.train_set, test)
     else:
         evaluation = evaluate_observation(trained, batches)
     name = registered_name(family, kind)
     mlflow.set_tracking_uri(uri)
     with mlflow.start_run(run_id=logger.run_id):
         mlflow.log_metrics({f"eval/{k}": v for k, v in evaluation.items()}
+                           | {f"probe/{k}": v for k, v in probe.items()}
                            | {"best/val_bce": best_bce})
         mlflow.log_dict(evaluation, "evaluation.json")
+        if probe:
+            mlflow.log_dict(probe, "probe.json")
         info = _log_model(kind, trained, batches[0], name)
     version = None if info.registered_model_version is None else str(info.registered_model_version)
+    if version is not None:
+        client = mlflow.MlflowClient(uri)
+        registry.tag_version(client, client.get_model_version(name, version), {
+            **tracking.lineage_tags(cfg), "gnp.train_key": train_key(cfg, manifest["dataset_hash"]),
+            "gnp.dataset_hash": manifest["dataset_hash"], "gnp.config_name": cfg.name,
+            "gnp.weights_sha256": registry.weights_digest(trained)}, cfg.name)
     return TrainResult(
         kind=kind, family=family, tracking_uri=uri, experiment=cfg.name, run_id=logger.run_id,
         model_uri=f"models:/{name}/{version}" if version else info.model_uri,
         registered_name=name, version=version, best_checkpoint=best_path,
-        best_val_bce=best_bce, epochs=epochs, evaluation=evaluation,
+        best_val_bce=best_bce, epochs=epochs, evaluation=evaluation, probe=probe,
     )
 
 
@@ -525,7 +611,14 @@ def summary(results: Sequence[TrainResult]) -> str:
                          + "".join(f"{gnp.evaluation[f'ap_ctx_{k}']:8.3f}" for k in sizes))
             lines.append("  GNP mean sigma     "
                          + "".join(f"{gnp.evaluation[f'sigma_ctx_{k}']:8.3f}" for k in sizes))
+            lines.append("  GNP per-object AP  "
+                         + "".join(f"{gnp.evaluation[f'ap_obj_ctx_{k}']:8.3f}" for k in sizes))
             lines.append(f"  z = 0 ablation AP  {gnp.evaluation['ap_z0']:8.3f}")
+            if gnp.probe:
+                ks = sorted(int(k.rsplit("_", 1)[1]) for k in gnp.probe if k.startswith("com_r2_"))
+                lines.append("  latent probe, test objects after k grasps " + "".join(f"{k:>7d}" for k in ks))
+                for what in ("com_r2", "mass_r2", "friction_r2", "ap_own", "ap_other"):
+                    lines.append(f"    {what:<38s}  " + "".join(f"{gnp.probe[f'{what}_ctx_{k}']:7.3f}" for k in ks))
         if (obs := by_kind.get("observation")) is not None:
             ap = obs.evaluation["ap_dynamics"]
             lines.append(f"  observation model AP (true dynamics) {ap:.3f}")

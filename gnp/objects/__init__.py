@@ -1,4 +1,4 @@
-"""Object families (SPEC §1): Boxes, ShapeNet-style procedural shapes and external meshes.
+"""Object families (docs/design.md §1): Boxes, ShapeNet-style procedural shapes and external meshes.
 
 `make_geometry` is the one entry point for generated families. Each geometry draws from its own
 random stream `default_rng([seed, FAMILY_CODE[family], index])`, so a geometry never depends on
@@ -30,7 +30,7 @@ def make_geometry(family: FamilyConfig, index: int, seed: int) -> Geometry:
         raise ValueError(f"geometry index must be non-negative, got {index}")
     rng = np.random.default_rng([seed, FAMILY_CODE[family.name], index])
     if family.name == "boxes":
-        return sample_box(f"boxes-{index:05d}", rng, family.box_side)
+        return sample_box(f"boxes-{index:05d}", rng, family.box_width, family.box_length)
     if family.name == "shapenet_style":
         kind = family.shapes[index % len(family.shapes)]
         return sample_shape(kind, f"shapenet_style-{index:05d}-{kind}", rng)

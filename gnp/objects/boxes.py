@@ -1,4 +1,4 @@
-"""The Boxes family (SPEC §1): axis-aligned box primitives centred at the origin."""
+"""The Boxes family (docs/design.md §1): axis-aligned box primitives centred at the origin."""
 
 from __future__ import annotations
 
@@ -27,8 +27,14 @@ def make_box(geometry_id: str, sides: np.ndarray) -> Geometry:
 
 
 def sample_box(
-    geometry_id: str, rng: np.random.Generator, side_range: tuple[float, float]
+    geometry_id: str, rng: np.random.Generator, width: tuple[float, float],
+    length: tuple[float, float],
 ) -> Geometry:
-    """A box whose three sides are each drawn from U(side_range)."""
-    low, high = side_range
-    return make_box(geometry_id, rng.uniform(low, high, size=3))
+    """A box with two sides from U(width) and one from U(length), the long one on a random axis.
+
+    Sized like the paper's robot blocks (6.0×14.0×5.5 and 5.5×9.0×5.5 cm): a cross-section the
+    gripper closes across, and a long side along which the centre of mass can sit several cm from
+    a grasp, so that the unseen dynamics decide which grasps hold.
+    """
+    sides = rng.uniform([width[0], width[0], length[0]], [width[1], width[1], length[1]])
+    return make_box(geometry_id, sides[rng.permutation(3)])

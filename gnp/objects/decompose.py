@@ -1,4 +1,4 @@
-"""Convex decomposition of arbitrary meshes for PyBullet collision (SPEC §1).
+"""Convex decomposition of arbitrary meshes for PyBullet collision (docs/design.md §1).
 
 PyBullet collides each part as its convex hull, so a concave mesh needs several parts. A mesh
 that is already (nearly) convex keeps one hull; anything else goes through PyBullet's VHACD,

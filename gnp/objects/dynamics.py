@@ -1,4 +1,4 @@
-"""Unobserved object dynamics (SPEC §1): mass, lateral friction and centre of mass."""
+"""Unobserved object dynamics (docs/design.md §1): mass, lateral friction and centre of mass."""
 
 from __future__ import annotations
 

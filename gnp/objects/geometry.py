@@ -13,7 +13,7 @@ import numpy as np
 import trimesh
 
 MAX_DIMENSION = 0.30
-"""Largest allowed extent of an object (m), SPEC §1."""
+"""Largest allowed extent of an object (m), docs/design.md §1."""
 
 
 class GeometryError(ValueError):
@@ -39,7 +39,7 @@ class Geometry:
         return np.asarray(self.mesh.extents, dtype=float)
 
     def contains(self, points: np.ndarray) -> np.ndarray:
-        """Which points lie inside the convex hull of the mesh (CoM sampling, SPEC §1)."""
+        """Which points lie inside the convex hull of the mesh (CoM sampling, docs/design.md §1)."""
         hull = self.mesh.convex_hull
         normals = hull.face_normals
         offsets = np.einsum("ij,ij->i", normals, hull.triangles[:, 0])

@@ -1,16 +1,30 @@
-"""External meshes (SPEC §1): how ShapeNet, ACRONYM or YCB users bring their own objects.
+"""External meshes (docs/design.md §1): mesh collections as they come (YCB, ShapeNet, ACRONYM…).
 
-`load_mesh_dir` reads every mesh file (OBJ/STL/PLY/GLB) and single-link URDF in one directory,
-repairs what cheap repairs can fix, and either returns a `Geometry` (family "meshes", id = file
-stem, centred on its bounding-box centre, convex parts from `convex_parts`) or a `Rejection`
-saying why the file cannot be used. Nothing is dropped silently except hidden files, OBJ/GLB
-companions (materials, textures) and mesh files that a URDF in the same directory refers to.
+`load_mesh_dir` walks a folder and everything below it and finds the objects in it:
+- each URDF is one object: its single link's collision geometry (else its visual geometry), with
+  the `<mesh scale="…">` and the geometry's `<origin>` applied; mesh files that a URDF refers to
+  (collision or visual, anywhere in the collection) are not objects of their own;
+- each other mesh file (OBJ, STL, PLY, GLB) is one object.
+So YCB (`002_master_chef_can/google_16k/textured.obj`), ShapeNet
+(`02876657/1a7b…/models/model_normalized.obj`) and pybullet's `random_urdfs/000/000.urdf` are
+read as they are unpacked. An object's id is its path relative to the folder, without the
+extension (`002_master_chef_can/google_16k/textured`, `000/000`; in a flat folder, the file stem):
+unique within the collection and unchanged when files are added elsewhere. Objects come in the
+order of those relative paths.
+
+Cheap repairs come first; what is still unusable becomes a `Rejection` with the file and the
+reason. Rejected: unreadable, empty, non-finite, degenerate, not watertight or too large meshes,
+unsupported formats, broken or multi-link URDFs, a second file of the same id (the same stem in
+another format in one folder) and a second file of the same shape (the same mesh saved twice,
+such as YCB's `textured.obj` and `nontextured.ply`). Skipped without a word: hidden files and
+folders, material and texture companions (`.mtl`, images) and the meshes URDFs refer to. Each
+geometry is centred on its bounding box and gets convex collision parts from `convex_parts`.
 """
 
 from __future__ import annotations
 
+import os
 import xml.etree.ElementTree as ET
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,8 +36,12 @@ from gnp.objects.geometry import MAX_DIMENSION, Geometry, GeometryError, check_g
 
 FAMILY = "meshes"
 MESH_EXTENSIONS = frozenset({".obj", ".stl", ".ply", ".glb"})
-COMPANION_EXTENSIONS = frozenset({".mtl", ".png", ".jpg", ".jpeg", ".tga", ".bmp"})
+COMPANION_EXTENSIONS = frozenset({".mtl", ".png", ".jpg", ".jpeg", ".tga", ".bmp", ".tif", ".tiff",
+                                  ".gif", ".webp"})
 """Material and texture files that accompany OBJ/GLB meshes: skipped, not rejected."""
+SAME_SHAPE_DECIMALS = 5
+"""Two meshes whose extents, cube root of volume and square root of area agree to this many
+decimals of a metre (10 µm) are the same shape: the later file is rejected as a duplicate."""
 
 
 @dataclass(frozen=True)
@@ -65,43 +83,44 @@ def _floats(text: str | None, count: int, default: float) -> np.ndarray:
     return np.broadcast_to(values, (count,)).copy()
 
 
-def _urdf_geometry(urdf: Path) -> tuple[ET.Element, ET.Element | None]:
+def _urdf_geometry(urdf: Path, name: str) -> tuple[ET.Element, ET.Element | None]:
     """The single link's (collision, else visual) geometry element and its origin element."""
     root = ET.parse(urdf).getroot()
     links = root.findall("link")
     if len(links) != 1:
         raise GeometryError(
-            f"{urdf.name}: URDF has {len(links)} links; only single-link URDFs are supported"
+            f"{name}: URDF has {len(links)} links; only single-link URDFs are supported"
         )
     for tag in ("collision", "visual"):
         elements = links[0].findall(tag)
         if len(elements) > 1:
             raise GeometryError(
-                f"{urdf.name}: URDF link has {len(elements)} {tag} elements; expected one"
+                f"{name}: URDF link has {len(elements)} {tag} elements; expected one"
             )
         if elements and elements[0].find("geometry") is not None:
             return elements[0].find("geometry"), elements[0].find("origin")
-    raise GeometryError(f"{urdf.name}: URDF link has no collision or visual geometry")
+    raise GeometryError(f"{name}: URDF link has no collision or visual geometry")
 
 
-def _urdf_mesh_path(urdf: Path, filename: str) -> Path:
-    """Resolve a URDF mesh filename (relative, file:// or package://pkg/...) next to the URDF."""
-    for prefix in ("file://", "package://"):
-        if filename.startswith(prefix):
-            filename = filename[len(prefix):]
-    candidates = [urdf.parent / filename]
-    if "/" in filename:  # package://pkg/rest: the package root is unknown, try rest beside the URDF
-        candidates.append(urdf.parent / filename.split("/", 1)[1])
+def _urdf_mesh_path(urdf: Path, filename: str, name: str) -> Path:
+    """Resolve a URDF mesh filename: relative to the URDF, `file://`, or `package://PKG/rest`
+    (under the nearest folder above the URDF named PKG, else beside the URDF)."""
+    if filename.startswith("package://"):
+        package, _, rest = filename[len("package://"):].partition("/")
+        candidates = [folder / rest for folder in urdf.parents if folder.name == package]
+        candidates += [urdf.parent / rest, urdf.parent / package / rest]
+    else:
+        candidates = [urdf.parent / filename.removeprefix("file://")]
     for candidate in candidates:
         if candidate.is_file():
             return candidate
-    raise GeometryError(f"{urdf.name}: mesh file {filename!r} referenced by the URDF not found")
+    raise GeometryError(f"{name}: mesh file {filename!r} referenced by the URDF not found")
 
 
-def _urdf_shape(urdf: Path, shape: ET.Element) -> trimesh.Trimesh:
+def _urdf_shape(urdf: Path, shape: ET.Element, name: str) -> trimesh.Trimesh:
     """The mesh of one URDF geometry: a scaled mesh file, or a box / cylinder / sphere."""
     if shape.tag == "mesh":
-        mesh = _read_mesh(_urdf_mesh_path(urdf, shape.get("filename", "")), urdf.name)
+        mesh = _read_mesh(_urdf_mesh_path(urdf, shape.get("filename", ""), name), name)
         mesh.apply_scale(_floats(shape.get("scale"), 3, 1.0))
         return mesh
     if shape.tag == "box":
@@ -111,20 +130,20 @@ def _urdf_shape(urdf: Path, shape: ET.Element) -> trimesh.Trimesh:
         return trimesh.creation.cylinder(radius=radius, height=length)
     if shape.tag == "sphere":
         return trimesh.creation.icosphere(subdivisions=3, radius=float(shape.get("radius", 0)))
-    raise GeometryError(f"{urdf.name}: unsupported URDF geometry <{shape.tag}>")
+    raise GeometryError(f"{name}: unsupported URDF geometry <{shape.tag}>")
 
 
-def _read_urdf(urdf: Path) -> trimesh.Trimesh:
+def _read_urdf(urdf: Path, name: str) -> trimesh.Trimesh:
     """The link's collision (or visual) shape, with its scale and origin applied."""
     try:
-        geometry, origin = _urdf_geometry(urdf)
+        geometry, origin = _urdf_geometry(urdf, name)
     except ET.ParseError as e:
-        raise GeometryError(f"{urdf.name}: not valid URDF XML: {e}") from e
+        raise GeometryError(f"{name}: not valid URDF XML: {e}") from e
     shape = next(iter(geometry), None)
     if shape is None:
-        raise GeometryError(f"{urdf.name}: URDF geometry element is empty")
+        raise GeometryError(f"{name}: URDF geometry element is empty")
     try:
-        mesh = _urdf_shape(urdf, shape)
+        mesh = _urdf_shape(urdf, shape, name)
         if origin is not None:
             rpy = _floats(origin.get("rpy"), 3, 0.0)  # URDF: fixed-axis roll, pitch, yaw
             transform = trimesh.transformations.euler_matrix(*rpy, axes="sxyz")
@@ -133,7 +152,7 @@ def _read_urdf(urdf: Path) -> trimesh.Trimesh:
     except GeometryError:
         raise
     except ValueError as e:  # malformed numbers in attributes
-        raise GeometryError(f"{urdf.name}: malformed URDF <{shape.tag}> or <origin>: {e}") from e
+        raise GeometryError(f"{name}: malformed URDF <{shape.tag}> or <origin>: {e}") from e
     return mesh
 
 
@@ -141,18 +160,18 @@ def _urdf_references(urdf: Path) -> set[Path]:
     """Mesh files a URDF points to (best effort: a broken URDF is reported when it is loaded)."""
     try:
         root = ET.parse(urdf).getroot()
-    except ET.ParseError:
+    except (ET.ParseError, OSError):
         return set()
     refs = set()
     for mesh in root.iter("mesh"):
         try:
-            refs.add(_urdf_mesh_path(urdf, mesh.get("filename", "")).resolve())
+            refs.add(_urdf_mesh_path(urdf, mesh.get("filename", ""), urdf.name).resolve())
         except GeometryError:
             continue
     return refs
 
 
-def _centred(mesh: trimesh.Trimesh, name: str, max_dimension: float) -> trimesh.Trimesh:
+def _centred(mesh: trimesh.Trimesh, name: str) -> trimesh.Trimesh:
     """The mesh moved to the centre of its faces' bounding box, once its coordinates are checked.
 
     Done before `_repair`: vertex merging rounds coordinates to integers, which silently breaks
@@ -165,9 +184,9 @@ def _centred(mesh: trimesh.Trimesh, name: str, max_dimension: float) -> trimesh.
     points = mesh.vertices[mesh.faces.ravel()]
     low, high = points.min(axis=0), points.max(axis=0)
     largest = float(np.max(high - low))
-    if largest > max_dimension + 1e-9:
+    if largest > MAX_DIMENSION + 1e-9:
         raise GeometryError(
-            f"{name}: too large (largest dimension {largest:.3f} m > {max_dimension} m)"
+            f"{name}: too large (largest dimension {largest:.3f} m > {MAX_DIMENSION} m)"
         )
     mesh.apply_translation(-(low + high) / 2)
     return mesh
@@ -188,79 +207,98 @@ def _repair(mesh: trimesh.Trimesh, name: str) -> trimesh.Trimesh:
     return mesh
 
 
-def _load_one(
-    path: Path,
-    max_dimension: float,
-    unit_scale: float | None,
-    grasp_check: Callable[[Geometry], str | None] | None,
-) -> Geometry:
-    name = path.name
+def _load_mesh(path: Path, name: str) -> trimesh.Trimesh:
+    """The checked, repaired and centred mesh of one file (`name`: its path in the collection)."""
     if path.stat().st_size == 0:
         raise GeometryError(f"{name}: empty file")
-    mesh = _read_urdf(path) if path.suffix.lower() == ".urdf" else _read_mesh(path, name)
-    if unit_scale is not None:
-        mesh.apply_scale(unit_scale)
-    mesh = _repair(_centred(mesh, name, max_dimension), name)
+    mesh = _read_urdf(path, name) if path.suffix.lower() == ".urdf" else _read_mesh(path, name)
+    mesh = _repair(_centred(mesh, name), name)
     check_geometry(mesh, name)
     mesh.apply_translation(-mesh.bounds.mean(axis=0))  # repairs may drop extreme vertices
-    geometry = Geometry(
-        geometry_id=path.stem,
-        family=FAMILY,
-        mesh=mesh,
-        parts=convex_parts(mesh, name),
-        meta={"source": str(path)},
-    )
-    if grasp_check is not None and (reason := grasp_check(geometry)) is not None:
-        raise GeometryError(f"{name}: {reason}")
-    return geometry
+    return mesh
 
 
-def load_mesh_dir(
-    path: str | Path,
-    *,
-    max_dimension: float = MAX_DIMENSION,
-    unit_scale: float | None = None,
-    grasp_check: Callable[[Geometry], str | None] | None = None,
-) -> tuple[list[Geometry], list[Rejection]]:
-    """Load every usable object in a directory (not recursive), in file-name order.
+def _shape_key(mesh: trimesh.Trimesh) -> tuple[float, ...]:
+    """What two files of the same mesh share: extents, ∛volume and √area (metres, rounded)."""
+    sizes = [*mesh.extents, abs(mesh.volume) ** (1 / 3), mesh.area ** 0.5]
+    return tuple(np.round(np.asarray(sizes, dtype=float), SAME_SHAPE_DECIMALS).tolist())
 
-    `unit_scale` multiplies coordinates (e.g. 0.001 for millimetre files; None: already metres).
-    `grasp_check`, if given, is called on each otherwise-good geometry; a returned string rejects
-    it with that reason. Returns the geometries and one `Rejection` per unusable file.
+
+def _walk(directory: Path) -> tuple[list[Path], list[Rejection]]:
+    """Every non-hidden file below `directory` (symbolic links followed once), in the order of
+    their relative paths, and a rejection for each folder that could not be listed."""
+    files: list[Path] = []
+    unreadable: list[Rejection] = []
+    seen: set[str] = set()
+
+    def failed(error: OSError) -> None:
+        folder = Path(error.filename or directory)
+        unreadable.append(Rejection(folder, f"{_name(folder, directory)}: folder cannot be read "
+                                            f"({error.strerror or error})"))
+
+    for top, dirs, names in os.walk(directory, onerror=failed, followlinks=True):
+        real = os.path.realpath(top)
+        if real in seen:  # a link back to a folder already walked
+            dirs[:] = []
+            continue
+        seen.add(real)
+        dirs[:] = sorted(d for d in dirs if not d.startswith("."))
+        files.extend(Path(top) / n for n in names
+                     if not n.startswith(".") and (Path(top) / n).is_file())
+    files.sort(key=lambda p: p.relative_to(directory).parts)
+    return files, unreadable
+
+
+def _name(path: Path, directory: Path) -> str:
+    """A file's path relative to the collection folder, as messages show it."""
+    try:
+        return path.relative_to(directory).as_posix() if path != directory else directory.name
+    except ValueError:
+        return str(path)
+
+
+def load_mesh_dir(path: str | Path) -> tuple[list[Geometry], list[Rejection]]:
+    """Load every usable object of a mesh collection (the folder and all folders below it).
+
+    Returns the geometries in the order of their relative paths and one `Rejection` per file
+    (or unreadable folder) that did not become a geometry, with the reason.
     """
     directory = Path(path)
     if not directory.exists():
         raise FileNotFoundError(f"mesh directory not found: {directory}")
     if not directory.is_dir():
         raise NotADirectoryError(f"mesh directory is not a directory: {directory}")
-    if not 0 < max_dimension <= MAX_DIMENSION:
-        raise ValueError(f"max_dimension must be in (0, {MAX_DIMENSION}] m, got {max_dimension}")
-    if unit_scale is not None and not (np.isfinite(unit_scale) and unit_scale > 0):
-        raise ValueError(f"unit_scale must be a positive number, got {unit_scale}")
 
-    files = sorted(p for p in directory.iterdir() if p.is_file() and not p.name.startswith("."))
-    referenced = set().union(*(_urdf_references(p) for p in files if p.suffix.lower() == ".urdf"))
+    files, rejections = _walk(directory)
+    urdfs = [p for p in files if p.suffix.lower() == ".urdf"]
+    referenced = set().union(*(_urdf_references(p) for p in urdfs))
     geometries: list[Geometry] = []
-    rejections: list[Rejection] = []
-    ids: dict[str, Path] = {}
+    ids: dict[str, str] = {}
+    shapes: dict[tuple[float, ...], str] = {}
     for file in files:
         suffix = file.suffix.lower()
-        if suffix in COMPANION_EXTENSIONS or file.resolve() in referenced:
+        if suffix in COMPANION_EXTENSIONS or (suffix != ".urdf" and file.resolve() in referenced):
             continue
+        name = _name(file, directory)
         if suffix not in MESH_EXTENSIONS | {".urdf"}:
             what = file.suffix or "(no extension)"
-            rejections.append(Rejection(file, f"{file.name}: unsupported format {what}"))
+            rejections.append(Rejection(file, f"{name}: unsupported format {what}"))
             continue
-        if file.stem in ids:
-            other = ids[file.stem].name
-            reason = f"{file.name}: duplicate geometry id {file.stem!r} (also {other})"
+        geometry_id = file.relative_to(directory).with_suffix("").as_posix()
+        if geometry_id in ids:
+            reason = f"{name}: duplicate geometry id {geometry_id!r} (also {ids[geometry_id]})"
             rejections.append(Rejection(file, reason))
             continue
         try:
-            geometry = _load_one(file, max_dimension, unit_scale, grasp_check)
+            mesh = _load_mesh(file, name)
+            key = _shape_key(mesh)
+            if key in shapes:
+                raise GeometryError(f"{name}: the same shape as {shapes[key]} (one mesh saved twice)")
+            parts = convex_parts(mesh, name)
         except GeometryError as e:
             rejections.append(Rejection(file, str(e)))
             continue
-        ids[file.stem] = file
-        geometries.append(geometry)
+        ids[geometry_id] = name
+        shapes[key] = name
+        geometries.append(Geometry(geometry_id, FAMILY, mesh, parts, meta={"source": str(file)}))
     return geometries, rejections

@@ -1,4 +1,4 @@
-"""The ShapeNet-style family (SPEC §1): procedurally generated household-like shapes.
+"""The ShapeNet-style family (docs/design.md §1): procedurally generated household-like shapes.
 
 ShapeNet cannot be downloaded here, so each kind in `ALL_SHAPES` has a generator with random
 parameters, drawn in metres so that every shape fits the Panda gripper somewhere (one extent

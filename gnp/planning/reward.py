@@ -1,4 +1,5 @@
-"""The minimum-force task (paper Eq. 4, SPEC §6): grasp stably with as little force as possible.
+"""The minimum-force task (paper Eq. 4, docs/design.md §7): grasp stably with as little force
+as possible.
 
 R(a) = F_max − F if the grasp is stable, else −F_max (F_max = 20 N). The planner picks
 argmax E[R] = p (F_max − F) − (1 − p) F_max, with p(stable) from the posterior either averaged

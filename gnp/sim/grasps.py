@@ -1,4 +1,4 @@
-"""Antipodal grasp candidates by ray casting (SPEC §2).
+"""Antipodal grasp candidates by ray casting (docs/design.md §2).
 
 A grasp is two contact points on the surface, their outward normals, an approach direction
 (the gripper's z axis, perpendicular to the closing axis) and a grasp force. Sampling here is

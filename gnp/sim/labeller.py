@@ -1,18 +1,21 @@
-"""Grasp stability labels in PyBullet (SPEC §2): close at the grasp force, then perturb.
+"""Grasp stability labels in PyBullet (docs/design.md §3): close at the grasp force, then perturb.
 
 Protocol: the hand is fixed at the world origin (a rigid hold), the object floats at the grasp
 pose with no gravity. Both fingers close under velocity control capped at the grasp force F
 (each finger pushes with at most F). Then, for each of `n_directions` directions evenly spread
 in the plane perpendicular to the closing axis, gravity is set to `acceleration` along it for
 `hold_s`: the grasp is unstable if the object moves more than `max_translation` or rotates more
-than `max_rotation_deg` relative to the hand, or loses contact with a finger.
+than `max_rotation_deg` relative to the hand, or loses contact with a finger. With
+`criterion: translation` the rotation test is off (the authors' labeller as it ran).
 
-Two modes give the same labels (checked by `gnp bench sim`):
-- ``fast``: one world per object (the object body is built once), state saved after closing
-  and restored for every direction, early exit at the first failing direction and as soon as
-  a threshold is crossed.
-- ``reference``: a fresh world for every grasp, more solver iterations, a re-close before
-  every direction and all directions simulated to the end.
+Two modes give the same labels up to the slip threshold's chaos (`gnp bench sim` measures it):
+- ``fast``: one world per object (the object body is built once); the fingers start 2 mm
+  outside their contacts; the closed state is saved and restored for every direction; the
+  directions are tried riskiest first (largest torque about the closing axis), with an exit
+  at the first failing one, as soon as a threshold is crossed, or once the object creeps
+  steadily well inside both thresholds; `solver_iterations` per step.
+- ``reference``: a fresh world for every grasp, from fully open, `reference_solver_iterations`,
+  a re-close before every direction and all directions simulated to the end.
 
 The object body's frame is its principal frame at the centre of mass, so that PyBullet's base
 pose (always the CoM frame) and the body frame coincide.
@@ -31,22 +34,26 @@ from gnp.config import LabelConfig
 from gnp.objects.dynamics import Dynamics
 from gnp.objects.geometry import Geometry
 from gnp.sim.grasps import Grasps
-from gnp.sim.hand import FINGER_OPEN, hand_in_object, hand_urdf
+from gnp.sim.hand import FINGER_OPEN, PAD_DEPTH, hand_in_object, hand_urdf
 
 DT = 1.0 / 240.0
 CLOSE_SPEED = 0.1
 """Finger closing speed (m/s)."""
 SETTLE_STEPS = 10
 """Steps the fingers must have been still before closing counts as done."""
-CHECK_EVERY = 10
+CHECK_EVERY = 5
 """Fast mode: steps between early-exit checks while holding."""
 HAND_CLOSING_AXIS = np.array([0.0, 1.0, 0.0])
 """The hand sits at the world origin, so world directions are hand directions."""
-MIN_HOLD_STEPS = 30
-"""Fast mode: the earliest step at which a direction may be accepted as holding."""
+MIN_HOLD_STEPS = 15
+"""Fast mode: the earliest step at which a direction may be accepted as holding (1/16 s: a
+slip under 10 m/s² has moved about 2 cm by then, so the steadiness test below sees it)."""
 SETTLE_MARGIN = 0.5
 """Fast mode accepts a direction when even drifting on at its current speed to the end of the
 hold the object would stay within this fraction of both thresholds."""
+START_GAP = 0.002
+"""Fast mode: each finger starts this far (m) outside its contact instead of fully open, so
+closing takes a few steps; it still arrives at the closing speed."""
 COLLISION_TOLERANCE = 5e-4
 """Penetration (m) above which the open gripper counts as colliding with the object."""
 
@@ -96,15 +103,15 @@ def _quat(rotation: np.ndarray) -> list[float]:
 
 
 def _settled(speeds: tuple[float, float], prev: tuple[float, float], moved: float, turned: float,
-             remaining_s: float, cfg: LabelConfig) -> bool:
+             remaining_s: float, max_translation: float, max_rotation_deg: float) -> bool:
     """Whether the object creeps steadily (not accelerating) and cannot reach a threshold.
 
     Soft contacts let a held object creep at a constant few mm/s; a slipping one accelerates.
     """
     (v, w), (v0, w0) = speeds, prev
     steady = v <= 1.1 * v0 + 1e-4 and w <= 1.1 * w0 + 1e-2
-    return steady and (moved + v * remaining_s < SETTLE_MARGIN * cfg.max_translation
-                       and turned + w * remaining_s < SETTLE_MARGIN * cfg.max_rotation_deg)
+    return steady and (moved + v * remaining_s < SETTLE_MARGIN * max_translation
+                       and turned + w * remaining_s < SETTLE_MARGIN * max_rotation_deg)
 
 
 def _rotation_angle_deg(q1: tuple, q2: tuple) -> float:
@@ -121,6 +128,7 @@ class Labeller:
 
     def __init__(self, cfg: LabelConfig):
         self.cfg = cfg
+        self._max_rotation = cfg.max_rotation_deg if cfg.criterion == "translation_rotation" else np.inf
         self.client = pb.connect(pb.DIRECT)
         self._mesh_file: str | None = None
         self._body_in_object: tuple[np.ndarray, np.ndarray] | None = None
@@ -179,8 +187,9 @@ class Labeller:
             pb.setJointMotorControl2(self.hand, j, pb.VELOCITY_CONTROL, force=0, physicsClientId=c)
         self._initial_state = pb.saveState(physicsClientId=c)
 
-    def _place(self, grasps: Grasps, i: int) -> None:
-        """Restore the initial state, open the fingers and put the object at grasp i's pose."""
+    def _place(self, grasps: Grasps, i: int, opening: float = FINGER_OPEN) -> None:
+        """Restore the initial state, open each finger to `opening` and put the object at grasp
+        i's pose."""
         c = self.client
         pb.restoreState(self._initial_state, physicsClientId=c)
         hand_rot, hand_pos = hand_in_object(grasps.rotation()[i : i + 1], grasps.center[i : i + 1])
@@ -191,7 +200,7 @@ class Labeller:
                                            _quat(r_wo @ body_rot), physicsClientId=c)
         pb.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0], physicsClientId=c)
         for j in (0, 1):
-            pb.resetJointState(self.hand, j, FINGER_OPEN, 0.0, physicsClientId=c)
+            pb.resetJointState(self.hand, j, opening, 0.0, physicsClientId=c)
 
     def collides(self, grasps: Grasps) -> np.ndarray:
         """Whether the fully open gripper intersects the object at each grasp pose [n] bool."""
@@ -236,16 +245,31 @@ class Labeller:
             max_r = max(max_r, _rotation_angle_deg(q0, orn))
             if not early_exit:
                 continue
-            if max_t > cfg.max_translation or max_r > cfg.max_rotation_deg:
+            if self._moved_too_far(max_t, max_r):
                 break
             lin, ang = pb.getBaseVelocity(self.body, physicsClientId=c)
             speeds = (float(np.linalg.norm(lin)), float(np.degrees(np.linalg.norm(ang))))
             if k >= MIN_HOLD_STEPS and prev_speeds is not None and _settled(
-                    speeds, prev_speeds, max_t, max_r, (steps - k) * DT, cfg):
+                    speeds, prev_speeds, max_t, max_r, (steps - k) * DT, cfg.max_translation,
+                    self._max_rotation):
                 break
             prev_speeds = speeds
         pb.setGravity(0, 0, 0, physicsClientId=c)
         return max_t, max_r, not self._in_contact()
+
+    def _risk_order(self, directions: np.ndarray) -> np.ndarray:
+        """Directions sorted by the torque their load puts on the grasp, largest first.
+
+        The load of direction d is m·a·d at the CoM; its torque about the closing axis (the
+        torsion that the finger pads resist by friction alone) is what makes a grasp away from
+        the CoM fail, so the riskiest direction is tried first and a failing grasp exits early.
+        Each direction starts from the same closed state, so the order never changes a label.
+        """
+        com, _ = pb.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+        lever = np.asarray(com) - np.array([0.0, 0.0, PAD_DEPTH])
+        torque = np.cross(lever, directions)
+        risk = np.abs(torque @ HAND_CLOSING_AXIS) + 0.1 * np.linalg.norm(torque, axis=1)
+        return np.argsort(-risk, kind="stable")
 
     def _label_one(self, grasps: Grasps, i: int, reference: bool) -> Outcome:
         c, cfg = self.client, self.cfg
@@ -253,31 +277,49 @@ class Labeller:
         hold_steps = int(round(cfg.hold_s / DT))
         force = float(grasps.force[i])
         directions = perturbation_directions(HAND_CLOSING_AXIS, cfg.n_directions)
+        if reference:
+            return self._label_reference(grasps, i, force, directions, close_steps, hold_steps)
+        opening = min(FINGER_OPEN, 0.5 * float(grasps.width[i]) + START_GAP)
+        self._place(grasps, i, opening)
+        self._close(force, close_steps)
+        if not self._in_contact():
+            return Outcome(False, 0.0, 0.0, 0, True)
+        closed_state = pb.saveState(physicsClientId=c)
+        start = pb.getBasePositionAndOrientation(self.body, physicsClientId=c)
+        worst_t = worst_r = 0.0
+        outcome = None
+        for k, d in enumerate(self._risk_order(directions)):
+            if k:
+                pb.restoreState(closed_state, physicsClientId=c)
+            t, r, lost = self._hold(directions[d], hold_steps, start, early_exit=True)
+            worst_t, worst_r = max(worst_t, t), max(worst_r, r)
+            if lost or self._moved_too_far(t, r):
+                outcome = Outcome(False, worst_t, worst_r, int(d), lost)
+                break
+        pb.removeState(closed_state, physicsClientId=c)
+        return outcome or Outcome(True, worst_t, worst_r, -1, False)
+
+    def _label_reference(self, grasps: Grasps, i: int, force: float, directions: np.ndarray,
+                         close_steps: int, hold_steps: int) -> Outcome:
+        """Reference mode: from fully open, re-close before every direction, no early exit."""
+        c = self.client
         worst_t = worst_r = 0.0
         failed, lost = -1, False
-        closed_state = None
         for d, direction in enumerate(directions):
-            if reference or closed_state is None:
-                self._place(grasps, i)
-                self._close(force, close_steps)
-                if not reference:
-                    closed_state = pb.saveState(physicsClientId=c)
-            else:
-                pb.restoreState(closed_state, physicsClientId=c)
+            self._place(grasps, i)
+            self._close(force, close_steps)
             if not self._in_contact():
                 failed, lost = d, True
                 break
             start = pb.getBasePositionAndOrientation(self.body, physicsClientId=c)
-            t, r, lost_d = self._hold(direction, hold_steps, start, early_exit=not reference)
+            t, r, lost_d = self._hold(direction, hold_steps, start, early_exit=False)
             worst_t, worst_r = max(worst_t, t), max(worst_r, r)
-            bad = lost_d or t > cfg.max_translation or r > cfg.max_rotation_deg
-            if bad and failed < 0:
+            if (lost_d or self._moved_too_far(t, r)) and failed < 0:
                 failed, lost = d, lost_d
-                if not reference:
-                    break
-        if closed_state is not None:
-            pb.removeState(closed_state, physicsClientId=c)
         return Outcome(failed < 0, worst_t, worst_r, failed, lost)
+
+    def _moved_too_far(self, translation: float, rotation_deg: float) -> bool:
+        return translation > self.cfg.max_translation or rotation_deg > self._max_rotation
 
     def label(self, grasps: Grasps) -> tuple[np.ndarray, list[Outcome]]:
         """Stability labels [n] (1 = stable) of grasps of the loaded object, with outcomes."""

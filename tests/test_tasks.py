@@ -1,0 +1,240 @@
+"""Every Prefect task of `flows/`, called as a plain function (`task.fn(...)`) on tiny inputs: what
+it returns and what it writes, with no Prefect server and no flow. A lab that adds a task to a
+flow tests it the same way.
+
+The tasks run in the order a pipeline runs them, each on what the ones before left: chunks →
+dataset run → trainings (registered) → sweep run → points, references, demo → MLflow runs → figures.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mlflow
+import pandas as pd
+import pytest
+
+from flows.generate import label_chunk_task, track_dataset
+from flows.sweep import (
+    PARENT_FILE,
+    demo_table,
+    evaluate_point,
+    figures_and_tables,
+    log_points,
+    parent_run,
+    reference_levels,
+    sweep_id,
+)
+from flows.train import train_task
+from gnp.config import Config
+from gnp.data import generate as gen
+from gnp.evaluation.sweep import REPLAY_SOURCE, SweepStore, metrics_table, points, timing_table
+from gnp.models import registry
+
+CONFIG = {
+    "name": "tiny-tasks", "seed": 2, "objects_per_chunk": 3,
+    "families": [{"name": "boxes", "train_geometries": 2, "test_geometries": 2,
+                  "dynamics_per_geometry": 1}],
+    "grasps": {"train_per_object": 6, "val_per_object": 3, "eval_per_object": 6, "pool_per_object": 4},
+    "features": {"global_points": 16, "local_points": 8},
+    "model": {"global_widths": [16], "local_widths": [16], "encoder_widths": [16],
+              "decoder_widths": [16, 16]},
+    "train": {"epochs": 1, "batch_size": 2, "targets": 2},
+    "evaluation": {"n_steps": 2, "steps": [0, 2], "pool_size": 2, "particle_counts": [5],
+                   "pf_sources": ["replay"], "pf_methods": ["sis"], "demo_pool": 20},
+}
+
+
+@pytest.fixture(scope="module")
+def cfg() -> Config:
+    return Config.model_validate(CONFIG)
+
+
+@pytest.fixture(scope="module")
+def uri(tmp_path_factory: pytest.TempPathFactory) -> str:
+    return f"sqlite:///{tmp_path_factory.mktemp('tasks-mlflow') / 'mlflow.db'}"
+
+
+@pytest.fixture(scope="module")
+def dataset(cfg: Config, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[dict]]:
+    """The dataset made chunk by chunk with `label-chunk`."""
+    root = tmp_path_factory.mktemp("tasks-data") / "tiny"
+    summaries = [label_chunk_task.fn(cfg, root, i, chunk) for i, chunk in enumerate(gen.plan(cfg))]
+    gen.finish(cfg, root, summaries, wall_s=1.0)
+    return root, summaries
+
+
+def count_runs(uri: str, stage: str) -> int:
+    client = mlflow.MlflowClient(uri)
+    experiment = client.get_experiment_by_name(CONFIG["name"])
+    if experiment is None:
+        return 0
+    return len(client.search_runs([experiment.experiment_id], f"tags.`gnp.stage` = '{stage}'"))
+
+
+def test_label_chunk_writes_its_chunk_once(cfg: Config, dataset: tuple[Path, list[dict]]) -> None:
+    root, summaries = dataset
+    assert [s["reused"] for s in summaries] == [False] * len(summaries)
+    assert sum(s["objects"] + len(s["rejected"]) for s in summaries) == 4  # 2 train + 2 test objects
+    assert all(s["labels"] > 0 for s in summaries)
+    assert (root / "chunks" / "00000").is_dir()
+    again = label_chunk_task.fn(cfg, root, 0, gen.plan(cfg)[0])
+    assert again["reused"] and again["objects"] == summaries[0]["objects"]
+
+
+@pytest.fixture(scope="module")
+def dataset_run(cfg: Config, dataset: tuple[Path, list[dict]], uri: str) -> str:
+    return track_dataset.fn(cfg, dataset[0], gen.read_manifest(dataset[0]), uri)
+
+
+def test_track_dataset_logs_one_run_with_its_dataset(cfg: Config, dataset, dataset_run: str,
+                                                      uri: str) -> None:
+    run = mlflow.MlflowClient(uri).get_run(dataset_run)
+    assert run.data.tags["gnp.stage"] == "dataset" and run.data.tags["gnp.config_hash"] == cfg.hash()
+    assert [d.dataset.name for d in run.inputs.dataset_inputs] == [dataset[0].name]
+    assert track_dataset.fn(cfg, dataset[0], gen.read_manifest(dataset[0]), uri) == dataset_run
+    assert count_runs(uri, "dataset") == 1
+
+
+@pytest.fixture(scope="module")
+def trained(cfg: Config, dataset, dataset_run: str, uri: str, tmp_path_factory: pytest.TempPathFactory,
+            ) -> dict:
+    """Both models of the family, trained by `train-model` in a folder of their own (./runs)."""
+    work = tmp_path_factory.mktemp("tasks-runs")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.chdir(work)
+        return {kind: train_task.fn(cfg, dataset[0], "boxes", kind, uri)
+                for kind in ("gnp", "observation")} | {"work": work}
+
+
+def test_train_model_registers_a_version_with_aliases_once(cfg: Config, dataset, trained: dict,
+                                                            uri: str, tmp_path: Path,
+                                                            monkeypatch) -> None:
+    client = mlflow.MlflowClient(uri)
+    gnp = trained["gnp"]
+    assert gnp.model_uri == "models:/gnp-boxes-gnp/1" and not gnp.reused
+    assert set(client.get_registered_model("gnp-boxes-gnp").aliases) == {"champion", "tiny-tasks-latest"}
+    version = client.get_model_version("gnp-boxes-gnp", "1")
+    assert version.tags["gnp.config_hash"] == cfg.hash() and version.tags["gnp.weights_sha256"]
+    run = client.get_run(gnp.run_id)
+    assert run.info.status == "FINISHED"
+    assert [d.dataset.name for d in run.inputs.dataset_inputs] == [dataset[0].name]
+    assert "gnp.config_hash" in run.data.tags
+    # a rerun finds the finished, registered training: no new version, no new run, no evaluation
+    monkeypatch.chdir(trained["work"])
+    again = train_task.fn(cfg, dataset[0], "boxes", "gnp", uri)
+    assert again.reused and again.model_uri == gnp.model_uri and again.run_id == gnp.run_id
+    assert again.evaluation == pytest.approx(gnp.evaluation)
+    assert len(client.search_model_versions("name = 'gnp-boxes-gnp'")) == 1
+    assert count_runs(uri, "train") == 2
+
+
+@pytest.fixture(scope="module")
+def models(trained: dict, uri: str) -> registry.FamilyModels:
+    return registry.resolve(trained["gnp"].model_uri, uri)
+
+
+def test_registry_pairs_the_gnp_with_its_observation_model(trained: dict, models, uri: str) -> None:
+    assert models.family == "boxes" and models.observation == trained["observation"].model_uri
+    assert registry.resolve("models:/gnp-boxes-gnp@champion", uri) == models
+    gnp, observation = registry.load_pair(models, uri)
+    assert registry.weights_digest(gnp) == mlflow.MlflowClient(uri).get_model_version(
+        "gnp-boxes-gnp", "1").tags["gnp.weights_sha256"]
+    assert sum(p.numel() for p in observation.parameters()) > 0
+
+
+@pytest.fixture(scope="module")
+def sweep_root(cfg: Config, models, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("tasks-sweep") / f"sweep-{sweep_id(cfg, {'boxes': models})}"
+
+
+@pytest.fixture(scope="module")
+def parent(cfg: Config, sweep_root: Path, dataset, models, uri: str) -> str:
+    return parent_run.fn(cfg, sweep_root, sweep_id(cfg, {"boxes": models}), dataset[0],
+                         {"boxes": models}, uri)
+
+
+def test_sweep_run_is_made_once_and_links_its_inputs(cfg: Config, sweep_root: Path, dataset, models,
+                                                     parent: str, uri: str) -> None:
+    sid = sweep_id(cfg, {"boxes": models})
+    assert parent_run.fn(cfg, sweep_root, sid, dataset[0], {"boxes": models}, uri) == parent
+    assert (sweep_root / PARENT_FILE).read_text() == parent
+    run = mlflow.MlflowClient(uri).get_run(parent)
+    assert run.data.tags["gnp.models.boxes"] == "gnp-boxes-gnp/1,gnp-boxes-observation/1"
+    assert [d.dataset.name for d in run.inputs.dataset_inputs] == [dataset[0].name]
+    assert {m.model_id for m in run.inputs.model_inputs} == {models.gnp_model_id, models.observation_model_id}
+
+
+@pytest.fixture(scope="module")
+def evaluated(cfg: Config, dataset, sweep_root: Path, models, uri: str) -> list[str]:
+    return [evaluate_point.fn(cfg, dataset[0], sweep_root, "boxes", m, models, uri) for m in points(cfg)]
+
+
+def test_evaluate_point_saves_records_and_its_own_times(cfg: Config, evaluated: list[str], sweep_root: Path,
+                                                        dataset, models, uri: str) -> None:
+    store = SweepStore(sweep_root)
+    assert evaluated == [m.key for m in points(cfg)]
+    records, acquired = store.load("boxes", REPLAY_SOURCE)
+    assert {0, 2} <= set(records["step"]) and records["object_id"].nunique() == 2
+    assert set(acquired) == set(records["object_id"])
+    start, end = store.times("boxes", REPLAY_SOURCE)
+    assert 0 < start <= end
+    before = store.path("boxes", REPLAY_SOURCE).stat().st_mtime_ns
+    assert evaluate_point.fn(cfg, dataset[0], sweep_root, "boxes", REPLAY_SOURCE, models, uri) == "gnp-ig"
+    assert store.path("boxes", REPLAY_SOURCE).stat().st_mtime_ns == before  # done: not rerun
+
+
+def test_reference_ap_is_kept_in_the_sweep_folder(cfg: Config, dataset, sweep_root: Path, models,
+                                                  uri: str) -> None:
+    table = reference_levels.fn(cfg, dataset[0], sweep_root, "boxes", models, uri)
+    assert set(table["family"]) <= {"boxes"} and (sweep_root / "references-boxes.csv").is_file()
+    assert {"object_id", "ap_force", "ap_prior", "ap_oracle"} <= set(table.columns)
+    pd.testing.assert_frame_equal(reference_levels.fn(cfg, dataset[0], sweep_root, "boxes", models, uri),
+                                  pd.read_csv(sweep_root / "references-boxes.csv"))
+
+
+def test_fig10_demo_simulates_once(cfg: Config, sweep_root: Path, models, uri: str) -> None:
+    table = demo_table.fn(cfg, sweep_root, models, uri)
+    assert list(table["block"]) == ["block 1", "block 2"]
+    path = sweep_root / "fig10_demo.csv"
+    before = path.stat().st_mtime_ns
+    pd.testing.assert_frame_equal(demo_table.fn(cfg, sweep_root, models, uri), pd.read_csv(path))
+    assert path.stat().st_mtime_ns == before
+
+
+def test_log_points_makes_timed_child_runs_once(cfg: Config, evaluated, sweep_root: Path, parent: str,
+                                                dataset, models, uri: str) -> None:
+    store = SweepStore(sweep_root)
+    results = {("boxes", m): store.load("boxes", m)[0] for m in points(cfg)}
+    metrics = metrics_table(results, cfg.evaluation.planners)
+    made = log_points.fn(cfg, sweep_root, parent, dataset[0], {"boxes": models}, metrics, uri)
+    assert len(made) == len(points(cfg)) * len(cfg.evaluation.planners)
+    client = mlflow.MlflowClient(uri)
+    for run_id in made:
+        run = client.get_run(run_id)
+        assert run.data.tags["mlflow.parentRunId"] == parent and run.info.status == "FINISHED"
+        start, end = store.times(run.data.params["family"], next(
+            m for m in points(cfg) if m.key == run.data.params["point"]))
+        assert (run.info.start_time, run.info.end_time) == (round(start * 1000), round(end * 1000))
+        assert [d.dataset.name for d in run.inputs.dataset_inputs] == [dataset[0].name]
+        expected = models.gnp if run.data.params["method"] == "gnp" else models.observation
+        assert run.data.tags["gnp.model"] == expected
+        assert [m.model_id for m in run.inputs.model_inputs] == [
+            models.gnp_model_id if run.data.params["method"] == "gnp" else models.observation_model_id]
+    assert log_points.fn(cfg, sweep_root, parent, dataset[0], {"boxes": models}, metrics, uri) == []
+
+
+def test_sweep_figures_are_written_and_logged(cfg: Config, evaluated, sweep_root: Path, parent: str,
+                                              dataset, models, uri: str) -> None:
+    store = SweepStore(sweep_root)
+    results = {("boxes", m): store.load("boxes", m)[0] for m in points(cfg)}
+    references = reference_levels.fn(cfg, dataset[0], sweep_root, "boxes", models, uri)
+    demo = demo_table.fn(cfg, sweep_root, models, uri)
+    figures = figures_and_tables.fn(sweep_root, parent, metrics_table(results, cfg.evaluation.planners),
+                                    timing_table(results), references, demo, "tiny", uri)
+    assert len(figures) == 6 and all(Path(f).stat().st_size > 1000 for f in figures)
+    client = mlflow.MlflowClient(uri)
+    assert {a.path for a in client.list_artifacts(parent, "figures")} == {
+        f"figures/{Path(f).name}" for f in figures}
+    assert {"step_metrics.csv", "timings.csv", "references.csv", "fig10_demo.csv"} <= {
+        a.path for a in client.list_artifacts(parent)}
