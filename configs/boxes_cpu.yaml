@@ -33,3 +33,4 @@ train:
   epochs: 30
   batch_size: 16
   patience: 8
+  dynamics_weight: 0.0  # the paper's plain ELBO; boxes_cpu_dynamics.yaml is gnp's default

@@ -1,5 +1,5 @@
-# boxes_cpu with dynamics supervision: the ELBO plus 30 x -log q(theta_true | D) per training
-# object (train.dynamics_weight), on the same dataset; its own MLflow experiment.
+# boxes_cpu with dynamics supervision, gnp's default: the ELBO plus 30 x -log q(theta_true | D)
+# per training object (train.dynamics_weight), on the same dataset; its own MLflow experiment.
 extends: boxes_cpu.yaml
 name: boxes_cpu_dynamics
 train:

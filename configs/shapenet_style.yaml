@@ -1,5 +1,5 @@
 # ShapeNet-style procedural objects at the paper's scale (§IV-A); the 12 shape kinds cycle
-# over geometry indices.
+# over geometry indices. Features, widths and training as configs/boxes.yaml.
 name: shapenet_style
 seed: 0
 families:
@@ -14,6 +14,13 @@ grasps:
   pool_per_object: 500
 features:
   global_points: 256
-  local_points: 256
+  local_points: 64
+model:
+  global_widths: [64, 128, 256]
+  local_widths: [32, 64, 128]
+train:
+  epochs: 30
+  batch_size: 16
+  patience: 8
 runner:
   workers: 2

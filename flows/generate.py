@@ -14,11 +14,11 @@ import mlflow
 from prefect import flow, get_run_logger, task
 from prefect.futures import as_completed
 
+from gnp import tracking
 from gnp.config import Config
 from gnp.data import generate as gen
 from gnp.data import store
 from gnp.data.objects import ObjectSpec
-from gnp import tracking
 from gnp.runtime import task_runner
 from gnp.tracking import flatten, start_run
 

@@ -8,7 +8,7 @@ checked first, so that an unreachable one fails before any simulation.
 
 from __future__ import annotations
 
-from pathlib import Path
+from dataclasses import replace
 
 import mlflow
 from prefect import flow
@@ -17,6 +17,7 @@ from flows.generate import generate_flow
 from flows.sweep import sweep_flow
 from flows.train import train_flow
 from gnp.config import Config
+from gnp.data.store import sha256
 from gnp.models import registry
 from gnp.models.registry import FamilyModels
 from gnp.models.training import TrainResult
@@ -34,8 +35,23 @@ def registered(results: list[TrainResult]) -> dict[str, FamilyModels]:
         client = mlflow.MlflowClient(uri)
         gnp, obs = (client.get_model_version(by_kind[k].registered_name, by_kind[k].version)
                     for k in ("gnp", "observation"))
-        out[family] = registry.pair(gnp, obs, uri)
+        pair = registry.pair(gnp, obs, uri)
+        out[family] = replace(pair, bundle_sha256=_bundle_digest(by_kind))
     return out
+
+
+def _bundle_digest(by_kind: dict[str, TrainResult]) -> str | None:
+    """The digest of `runs/NAME-KEY/FAMILY-models.pt`, the bundle earlier versions of gnp wrote
+    after each training, if it was written from these checkpoints (newer than both)."""
+    gnp, obs = by_kind["gnp"], by_kind["observation"]
+    path = gnp.best_checkpoint.parent.parent.parent / f"{gnp.family}-models.pt"
+    try:
+        newest = max(gnp.best_checkpoint.stat().st_mtime, obs.best_checkpoint.stat().st_mtime)
+        if path.stat().st_mtime < newest:
+            return None
+    except OSError:
+        return None
+    return sha256(path)
 
 
 @flow(name="pipeline")

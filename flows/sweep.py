@@ -114,8 +114,10 @@ def demo_table(cfg: Config, sweep_root: Path, models: FamilyModels,
 
 
 def sweep_id(cfg: Config, models: dict[str, FamilyModels]) -> str:
-    """Identity of a sweep: the config and the exact model weights of every family."""
-    weights = ",".join(f"{fam}={m.digest}" for fam, m in sorted(models.items()))
+    """Identity of a sweep: the config and the exact model weights of every family (as the
+    bundle files' digests where every family has one, so that older sweeps keep their IDs)."""
+    legacy = all(m.bundle_sha256 for m in models.values())
+    weights = ",".join(f"{fam}={m.bundle_sha256 if legacy else m.digest}" for fam, m in sorted(models.items()))
     return hashlib.sha256(f"{cfg.hash()}:{weights}".encode()).hexdigest()[:16]
 
 

@@ -186,10 +186,7 @@ def _restarting_runner_class():
         """
 
         restarts = 2
-
-        def __init__(self, max_workers: int | None = None):
-            super().__init__(max_workers=max_workers)
-            self._restart_lock = threading.Lock()
+        _restart_lock = threading.Lock()  # on the class: instances are pickled with the flow context
 
         def submit(self, task, parameters, wait_for=None, dependencies=None):
             outer: concurrent.futures.Future = concurrent.futures.Future()

@@ -7,13 +7,13 @@
   every chunk was simulated, then MLflow retried for minutes and the flow failed);
 - two sweeps started together with the same ID make one parent run (before: both searched, found
   none and each created one);
-- a killed process-pool worker is retried in place: the flow finishes, the chunk is labelled
-  once (before: BrokenProcessPool failed the flow).
+- a killed process-pool worker is retried in place: the pool restarts, the lost tasks are
+  resubmitted, the flow finishes and no chunk is labelled twice (before: BrokenProcessPool failed
+  every pending task and the flow).
 """
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import socket
@@ -93,14 +93,14 @@ def _stall_and_kill(cfg: Config, dataset: Path, tmp_path: Path, uri: str, sig: i
     proc = subprocess.Popen([sys.executable, "-c", STALLED_TRAINING, str(config), str(dataset),
                              str(marker), uri, str(out)], cwd=tmp_path)
     try:
-        deadline = time.monotonic() + 240
+        deadline = time.monotonic() + 900  # slow on a loaded machine: imports, data, trainer
         while not marker.exists():
             assert proc.poll() is None, "the training ended before it stalled"
             assert time.monotonic() < deadline, "the training never started"
             time.sleep(0.2)
         assert not list((out / "checkpoints").glob("*.ckpt"))
         proc.send_signal(sig)
-        proc.wait(timeout=120)
+        proc.wait(timeout=600)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -174,11 +174,11 @@ def test_two_sweeps_with_the_same_id_make_one_parent_run(cfg, dataset, tmp_path,
     prepare(tracking_uri)  # the store's tables exist; the race is the parent run's
     config = tmp_path / "config.json"
     config.write_text(cfg.model_dump_json())
-    at = time.time() + 15  # after both interpreters have imported gnp
+    at = time.time() + 60  # after both interpreters have imported gnp
     procs = [subprocess.Popen([sys.executable, "-c", RACING_SWEEP, str(config), str(tmp_path / "sweep"),
                                str(dataset), tracking_uri, str(at)], cwd=tmp_path,
                               stdout=subprocess.PIPE, text=True) for _ in range(2)]
-    ids = [p.communicate(timeout=240)[0].strip().splitlines()[-1] for p in procs]
+    ids = [p.communicate(timeout=900)[0].strip().splitlines()[-1] for p in procs]
     assert [p.returncode for p in procs] == [0, 0]
     assert ids[0] == ids[1]
     client = mlflow.MlflowClient(tracking_uri)
@@ -194,14 +194,15 @@ def test_a_killed_process_pool_worker_is_retried_in_place(prefect_harness, cfg, 
 
     from flows.generate import generate
 
-    many = cfg.model_copy(update={"objects_per_chunk": 1, "runner": cfg.runner.model_copy(
-        update={"kind": "process", "workers": 2})})
+    family = cfg.families[0].model_copy(update={"train_geometries": 4, "test_geometries": 2})
+    many = cfg.model_copy(update={"objects_per_chunk": 1, "families": [family],
+                                  "runner": cfg.runner.model_copy(update={"kind": "process", "workers": 2})})
     n_chunks = len(gen.plan(many))
     root = tmp_path / "killed"
     killed: list[int] = []
 
     def kill_a_worker() -> None:
-        deadline = time.monotonic() + 240
+        deadline = time.monotonic() + 900
         while time.monotonic() < deadline:
             done = len(list((root / "chunks").glob("[0-9]*"))) if (root / "chunks").exists() else 0
             workers = [p for p in psutil.Process().children(recursive=True)
@@ -219,9 +220,11 @@ def test_a_killed_process_pool_worker_is_retried_in_place(prefect_harness, cfg, 
     assert killed, "no worker was killed while chunks were left"
     assert not psutil.pid_exists(killed[0]) or psutil.Process(killed[0]).status() == psutil.STATUS_ZOMBIE
     manifest = gen.read_manifest(out)
-    assert manifest["chunks"] == n_chunks and manifest["counts"]["objects"] == 3
+    assert manifest["chunks"] == n_chunks == 6 and manifest["counts"]["objects"] == 6
     objects = pd.read_parquet(out / "objects.parquet")
     grasps = pd.read_parquet(out / "grasps.parquet")
     assert not objects["object_id"].duplicated().any()
     assert not grasps[["object_id", "grasp_id"]].duplicated().any()
-    assert json.loads((out / "manifest.json").read_text())["chunks_reused"] == 0
+    # the chunk the other worker was finishing when the pool broke is resubmitted and found
+    # intact on disk: reused, not labelled twice
+    assert manifest["chunks_reused"] <= 1

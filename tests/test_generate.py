@@ -193,7 +193,7 @@ def test_flow_tracks_dataset_and_reuses_it(prefect_harness, tmp_path, tracking_u
     assert json.loads((root / store.MANIFEST).read_text()) == manifest
     assert time.perf_counter() - start < 30
     runs = mlflow.search_runs(experiment_names=["tiny"], filter_string="tags.`gnp.stage` = 'dataset'")
-    assert len(runs) == 3
+    assert len(runs) == 1, "one dataset run per dataset hash, however often it is made or reused"
     run = mlflow.get_run(runs.iloc[0]["run_id"])
     assert run.data.params["seed"] == "5"
     assert run.data.metrics["objects"] == manifest["counts"]["objects"]

@@ -12,7 +12,7 @@ from inference_toys import HIGH, LOW, Grid, Logistic, ToyGNP, train
 from gnp.inference import AmortizedBelief, DegenerateWeightsWarning, ParticleFilter
 from gnp.inference.amortized import gaussian_entropy
 from gnp.inference.moves import IndependentMH, RandomWalkMH, fit_gaussian
-from gnp.inference.resampling import ess, normalise, systematic
+from gnp.inference.resampling import ess, normalise, support, systematic
 
 TASK = Logistic(a=4.0, b=0.5)
 X_SCALE = 2.0
@@ -122,6 +122,21 @@ def test_predictions_average_every_weighted_particle():
     expected = sum(float(w[i]) * per_particle[i] for i in range(300))
     assert torch.allclose(pf.predict(x_test).double(), expected, atol=1e-6)
     assert torch.allclose(pf.mean().double(), w @ pf.particles.double(), atol=1e-6)
+
+
+def test_support_merges_duplicates_and_skips_only_negligible_weight():
+    particles = torch.tensor([[0.0, 1.0], [2.0, 3.0], [0.0, 1.0], [5.0, 5.0], [7.0, 7.0]])
+    weights = torch.tensor([0.25, 0.5, 0.25 - 1e-12, 1e-12, 0.0], dtype=torch.float64)
+    kept, w = support(particles, weights, tolerance=1e-9)
+    assert {tuple(p.tolist()) for p in kept} == {(0.0, 1.0), (2.0, 3.0)}
+    assert float(w.sum()) == pytest.approx(1.0, abs=1e-9)
+    assert float(w[[tuple(p.tolist()) for p in kept].index((0.0, 1.0))]) == pytest.approx(0.5)
+    pf = ParticleFilter(TASK, LOW, HIGH, 2000, method="ibis", seed=1)
+    pf.update(*observations(15, seed=2))
+    assert pf.n_resampled > 0
+    x_test, _ = observations(9, seed=3)
+    full = pf.weights() @ TASK(pf.particles, x_test).double()
+    assert (pf.predict(x_test).double() - full).abs().max() < 1e-6  # float32 predictions
 
 
 def test_reset_returns_to_the_prior_particles():

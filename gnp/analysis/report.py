@@ -142,6 +142,16 @@ def render(exp: Experiment, ui: str = DEFAULT_UI) -> str:
     parts.append("<p>Time of one belief update after a grasp, mean ± std over every update of the sweep.</p>")
     parts.append(_table(tables.timing_summary(s.timings)))
 
+    models = {k.removeprefix("gnp.models."): v for k, v in s.run.data.tags.items()
+              if k.startswith("gnp.models.")}
+    if models:  # the registered versions the sweep evaluated (`gnp.models.registry`)
+        items = []
+        for family, label in sorted(models.items()):
+            versions = [v.rsplit("/", 1) for v in label.split(",") if "/" in v]
+            items.append(f"<li>{html.escape(family)}: " + " + ".join(
+                _a(f"{ui.rstrip('/')}/#/models/{name}/versions/{version}", f"models:/{name}/{version}")
+                for name, version in versions) + "</li>")
+        parts.append("<p>Models evaluated, from the MLflow registry:</p><ul>" + "".join(items) + "</ul>")
     parts.append('<h2 id="training">Training</h2>')
     if exp.train_runs:
         parts.append(_figure(figures.training_curves(exp.history), "training_curves",

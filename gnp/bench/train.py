@@ -16,7 +16,7 @@ from collections.abc import Callable
 import torch
 from torch import Tensor
 
-from gnp.models.config import GRASP_DIM, ModelConfig
+from gnp.models.config import DYNAMICS_DIM, GRASP_DIM, ModelConfig, TrainConfig
 from gnp.models.gnp import GNP
 from gnp.models.loss import gnp_loss
 
@@ -59,6 +59,7 @@ def _batch(objects: int, context: int, targets: int, points: int, local_points: 
         "target_grasps": rand(objects, targets, GRASP_DIM),
         "target_local": rand(objects, targets, local_points, 3),
         "target_labels": labels(targets),
+        "dynamics": rand(objects, DYNAMICS_DIM).clamp(-1, 1),
     }
 
 
@@ -73,7 +74,8 @@ def _bench_device(device: torch.device, config: ModelConfig, objects: int, conte
 
     def step() -> None:
         optimiser.zero_grad(set_to_none=True)
-        gnp_loss(model, batch, context // 2).loss.backward()
+        gnp_loss(model, batch, context // 2,
+                 dynamics_weight=TrainConfig().dynamics_weight).loss.backward()
         optimiser.step()
 
     train = _timed(step, repeats, device)

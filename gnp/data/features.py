@@ -3,8 +3,10 @@
 - global cloud: `global_points` surface points in the object frame;
 - local cloud per grasp: surface points within `local_radius` of either contact, in the
   gripper frame (x: closing axis, z: approach), resampled to `local_points`;
-- grasp vector (GRASP_DIM = 13): p1, p2, n1, n2 in the object frame and the normalised force;
-- known dynamics (DYNAMICS_DIM = 5, particle-filter model): CoM, mass, friction.
+- grasp vector (`gnp.models.config.GRASP_DIM` = 13): p1, p2, n1, n2 in the object frame and
+  the normalised force;
+- known dynamics (`gnp.models.config.DYNAMICS_DIM` = 5, particle-filter model): CoM, mass,
+  friction.
 Lengths are divided by `scale`; force, mass and friction map their configured range to [−1, 1].
 """
 
@@ -17,8 +19,6 @@ from gnp.objects.dynamics import Dynamics
 from gnp.objects.geometry import Geometry, sample_surface
 from gnp.sim.grasps import Grasps
 
-GRASP_DIM = 13
-DYNAMICS_DIM = 5
 DENSE_POINTS = 4096
 """Surface samples from which local clouds are cut."""
 
@@ -27,11 +27,6 @@ def to_unit(x: np.ndarray | float, bounds: tuple[float, float]) -> np.ndarray:
     low, high = bounds
     half = 0.5 * (high - low)
     return (np.asarray(x, dtype=float) - 0.5 * (low + high)) / (half if half > 0 else 1.0)
-
-
-def from_unit(u: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
-    low, high = bounds
-    return 0.5 * (low + high) + u * 0.5 * (high - low)
 
 
 def global_cloud(geometry: Geometry, cfg: FeatureConfig, rng: np.random.Generator) -> np.ndarray:
@@ -76,16 +71,3 @@ def dynamics_vector(dynamics: Dynamics, cfg: FeatureConfig, ranges: DynamicsConf
         np.asarray(dynamics.com, dtype=float) / cfg.scale,
         [to_unit(dynamics.mass, ranges.mass), to_unit(dynamics.friction, ranges.friction)],
     ]).astype(np.float32)
-
-
-def dynamics_bounds(cfg: FeatureConfig, ranges: DynamicsConfig, half_extent: float = 0.15) -> tuple[np.ndarray, np.ndarray]:
-    """Box [low, high] of valid normalised dynamics (the particle filter's uniform prior)."""
-    c = half_extent / cfg.scale
-    return np.array([-c, -c, -c, -1.0, -1.0]), np.array([c, c, c, 1.0, 1.0])
-
-
-def dynamics_from_vector(v: np.ndarray, cfg: FeatureConfig, ranges: DynamicsConfig) -> Dynamics:
-    """Inverse of `dynamics_vector`."""
-    return Dynamics(mass=float(from_unit(v[3], ranges.mass)),
-                    friction=float(from_unit(v[4], ranges.friction)),
-                    com=np.asarray(v[:3], dtype=float) * cfg.scale)

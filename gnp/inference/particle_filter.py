@@ -20,9 +20,11 @@ from torch import Tensor
 
 from gnp.inference.belief import Belief, Likelihood, check_grasps, check_labels
 from gnp.inference.moves import KERNELS, Box, Kernel, fit_gaussian, weighted_moments
-from gnp.inference.resampling import ess, normalise, systematic
+from gnp.inference.resampling import ess, normalise, support, systematic
 
 METHODS = ("ibis", "sis")
+PREDICT_TOLERANCE = 1e-9
+"""Total weight of the particles that predictions may skip (each p is in [0, 1])."""
 
 
 class DegenerateWeightsWarning(RuntimeWarning):
@@ -83,7 +85,6 @@ class ParticleFilter(Belief):
         self.labels = torch.zeros(0, dtype=torch.float64)
         self.n_degenerate = 0
         self.n_resampled = 0
-        self.acceptance: list[float] = []
 
     def validate(self, grasps: Tensor, what: str = "grasps") -> int:
         """Number of grasps in `[n, ...]`; ValueError if empty or shaped unlike the history."""
@@ -129,15 +130,12 @@ class ParticleFilter(Belief):
         def score(params: Tensor) -> Tensor:
             return self.log_likelihood(params, grasps, labels)
 
-        accepted = 0.0
         for _ in range(self.n_moves):
             move = self.kernel(theta, log_lik, score, fit, self.box, self.generator)
             theta, log_lik = move.theta, move.log_lik
-            accepted += float(move.accepted.double().mean())
         self.particles, self.log_lik = theta, log_lik
         self.log_weights = torch.zeros(self.n_particles, dtype=torch.float64)
         self.n_resampled += 1
-        self.acceptance.append(accepted / max(self.n_moves, 1))
 
     def factors(self, params: Tensor, grasps: Tensor, labels: Tensor) -> Tensor:
         """p(label | params, grasp) `[N, n]` (float64), floored at `floor`."""
@@ -179,5 +177,8 @@ class ParticleFilter(Belief):
 
     @torch.no_grad()
     def predict(self, grasps: Tensor) -> Tensor:
-        p = self.probabilities(self.particles, grasps)
-        return (self.weights() @ p.to(torch.float64)).to(p.dtype)
+        """Σᵢ wᵢ p(stable | θᵢ) over every weighted particle, to within `PREDICT_TOLERANCE`
+        (duplicates merged, negligible weights skipped: `resampling.support`)."""
+        particles, weights = support(self.particles, self.weights(), PREDICT_TOLERANCE)
+        p = self.probabilities(particles, grasps)
+        return (weights @ p.to(torch.float64)).to(p.dtype)

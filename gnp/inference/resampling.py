@@ -27,3 +27,18 @@ def systematic(log_weights: Tensor, generator: torch.Generator | None = None) ->
     u = (torch.rand((), generator=generator, dtype=torch.float64) + torch.arange(n)) / n
     cdf = torch.cumsum(w, 0)
     return torch.searchsorted(cdf, u, right=True).clamp_(max=n - 1)
+
+
+def support(particles: Tensor, weights: Tensor, tolerance: float = 1e-9) -> tuple[Tensor, Tensor]:
+    """The particles that carry the weight, and their weights: duplicates merged (exact), and the
+    lightest particles dropped while their total weight stays within `tolerance`.
+
+    Averaging any quantity in [0, 1] over the result differs from the full average by at most
+    `tolerance`; after SIS collapses or IBIS resamples, far fewer particles remain to evaluate.
+    """
+    unique, inverse = torch.unique(particles, dim=0, return_inverse=True)
+    merged = torch.zeros(unique.shape[0], dtype=weights.dtype).index_add_(0, inverse, weights)
+    order = torch.argsort(merged)
+    light = torch.cumsum(merged[order], 0) <= tolerance
+    keep = order[~light]
+    return unique[keep], merged[keep]

@@ -38,9 +38,10 @@ class TrainConfig(_Strict):
 
     lr: float = Field(default=1e-3, gt=0)
     kl_weight: float = Field(default=1.0, ge=0)
-    dynamics_weight: float = Field(default=0.0, ge=0)
-    """Weight of the auxiliary −log q(θ_true | D) per training object (`gnp.models.loss`);
-    0 = the paper's plain ELBO. Needs latent_dim ≥ 5: the first five dims read as θ."""
+    dynamics_weight: float = Field(default=30.0, ge=0)
+    """Weight of the auxiliary −log q(θ_true | D) per training object (`gnp.models.loss`,
+    docs/design.md §5); 0 = the paper's plain ELBO, whose latent learned each object's overall
+    stability but not its CoM. Needs latent_dim ≥ 5: the first five dims read as θ."""
     kl_warmup_steps: int = Field(default=0, ge=0)
     """Linear ramp of the KL weight from 0 over this many steps; 0 = off."""
     full_context: tuple[int, int] | None = None
@@ -84,3 +85,12 @@ class TrainConfig(_Strict):
 
 RUNTIME_TRAIN_FIELDS = frozenset({"accelerator", "devices", "strategy", "num_workers", "threads"})
 """TrainConfig fields that change where and how fast training runs, not the model it gives."""
+GNP_ONLY_TRAIN_FIELDS = frozenset({"kl_weight", "kl_warmup_steps", "partial_context",
+                                   "dynamics_weight"})
+"""TrainConfig fields of the GNP's loss alone: the observation model is trained without them."""
+
+
+def observation_train_config(train: TrainConfig) -> TrainConfig:
+    """`train` with the GNP-only fields at their defaults: what the observation model depends on."""
+    return train.model_copy(update={f: TrainConfig.model_fields[f].default
+                                    for f in GNP_ONLY_TRAIN_FIELDS})

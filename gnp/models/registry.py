@@ -114,6 +114,9 @@ class FamilyModels:
     gnp_model_id: str | None = None
     observation_model_id: str | None = None
     """MLflow 3 logged-model ids, which evaluate runs log as inputs."""
+    bundle_sha256: str | None = None
+    """sha256 of the pair's bundle file (`FAMILY-models.pt`) that gnp wrote before the registry
+    was the source of models, when it holds these weights: sweeps made then keep their IDs."""
 
     @property
     def label(self) -> str:

@@ -52,7 +52,7 @@ from gnp.data.dataset import GraspDataset
 from gnp.data.store import write_json
 from gnp.evaluation.probe import latent_probe
 from gnp.models.components.decoder import Decoder
-from gnp.models.config import RUNTIME_TRAIN_FIELDS
+from gnp.models.config import RUNTIME_TRAIN_FIELDS, observation_train_config
 from gnp.models.datamodule import GraspDataModule, check_compatible
 from gnp.models.gnp import GNP, Batch, ObservationModel
 from gnp.models.modules import GNPModule, ObservationModule
@@ -101,17 +101,27 @@ def registered_name(family: str, kind: Kind) -> str:
     return f"gnp-{family}-{kind}"
 
 
-def train_key(cfg: Config, dataset_hash: str) -> str:
-    """Identity of a training: the dataset, the model and the train fields a resume must keep."""
+def train_key(cfg: Config, dataset_hash: str, kind: Kind = "gnp") -> str:
+    """Identity of a training: the dataset, the model and the train fields a resume must keep
+    (for the observation model, only those it depends on)."""
+    train = cfg.train if kind == "gnp" else observation_train_config(cfg.train)
     data = {"dataset": dataset_hash, "model": cfg.model.model_dump(mode="json"),
-            "train": cfg.train.model_dump(mode="json", exclude=set(RESUMABLE_FIELDS))}
+            "train": train.model_dump(mode="json", exclude=set(RESUMABLE_FIELDS))}
     blob = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
 def default_out(cfg: Config, dataset_hash: str, family: str, kind: Kind) -> Path:
-    """`runs/NAME-KEY/FAMILY-KIND`: a rerun of the same training finds its checkpoints."""
-    return DEFAULT_ROOT / f"{cfg.name}-{train_key(cfg, dataset_hash)}" / f"{family}-{kind}"
+    """`runs/NAME-KEY/FAMILY-KIND`: a rerun of the same training finds its checkpoints. A
+    finished training of the same key under another config name is reused (variants that
+    change only the GNP's loss share one observation model)."""
+    key = train_key(cfg, dataset_hash, kind)
+    own = DEFAULT_ROOT / f"{cfg.name}-{key}" / f"{family}-{kind}"
+    if not (own / FINISHED_FILE).is_file():
+        for other in sorted(DEFAULT_ROOT.glob(f"*-{key}/{family}-{kind}")):
+            if (other / FINISHED_FILE).is_file():
+                return other
+    return own
 
 
 def _one_latent(decoder: Decoder, grasp_emb: Tensor, z: Tensor) -> Tensor:
@@ -251,7 +261,7 @@ def _module(kind: Kind, cfg: Config) -> L.LightningModule:
     if kind == "gnp":
         # The data module draws the full-context size T; the module must not draw it again.
         return GNPModule(cfg.model, cfg.train.model_copy(update={"full_context": None}))
-    return ObservationModule(cfg.model, cfg.train)
+    return ObservationModule(cfg.model, observation_train_config(cfg.train))
 
 
 def _resume_point(module: L.LightningModule, ckpt_dir: Path) -> Path | None:
@@ -492,7 +502,7 @@ def _reused(cfg: Config, kind: Kind, family: str, out: Path, uri: str) -> TrainR
     if run.info.status != "FINISHED" or any(run.data.params.get(k, v) != v for k, v in params.items()):
         return None
     mv = registry.find_version(client, name, run.info.run_id)
-    if mv is None:
+    if mv is None or "gnp.weights_sha256" not in mv.tags:  # none, or one without its weights
         return None
     done = json.loads(finished.read_text())
     metrics = run.data.metrics
@@ -586,7 +596,7 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
     if version is not None:
         client = mlflow.MlflowClient(uri)
         registry.tag_version(client, client.get_model_version(name, version), {
-            **tracking.lineage_tags(cfg), "gnp.train_key": train_key(cfg, manifest["dataset_hash"]),
+            **tracking.lineage_tags(cfg), "gnp.train_key": train_key(cfg, manifest["dataset_hash"], kind),
             "gnp.dataset_hash": manifest["dataset_hash"], "gnp.config_name": cfg.name,
             "gnp.weights_sha256": registry.weights_digest(trained)}, cfg.name)
     return TrainResult(

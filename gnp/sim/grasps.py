@@ -62,8 +62,9 @@ class Grasps:
 _FIELDS = ("p1", "p2", "n1", "n2", "approach", "force")
 
 
-def _perpendicular(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """Unit vectors perpendicular to each axis, at `angle` about it from a fixed reference."""
+def perpendicular(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Unit vectors perpendicular to each axis `[n, 3]`, at `angle` `[n]` about it from a fixed
+    reference (the sampler's approach directions and the labeller's perturbation directions)."""
     ref = np.where(np.abs(axis[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
     e1 = np.cross(axis, ref)
     e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
@@ -102,7 +103,7 @@ def sample_antipodal(geometry: Geometry, n: int, rng: np.random.Generator, cfg: 
         if m == 0:
             continue
         p1, p2, n1, n2, axis = p1[ok], hits[ok], n1[ok], n2[ok], axis[ok]
-        approach = _perpendicular(axis, rng.uniform(-np.pi, np.pi, m))
+        approach = perpendicular(axis, rng.uniform(-np.pi, np.pi, m))
         force = rng.uniform(*cfg.force, m)
         found.append(Grasps(p1, p2, n1, n2, approach, force))
         total += m

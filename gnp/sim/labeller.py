@@ -33,7 +33,7 @@ import pybullet as pb
 from gnp.config import LabelConfig
 from gnp.objects.dynamics import Dynamics
 from gnp.objects.geometry import Geometry
-from gnp.sim.grasps import Grasps
+from gnp.sim.grasps import Grasps, perpendicular
 from gnp.sim.hand import FINGER_OPEN, PAD_DEPTH, hand_in_object, hand_urdf
 
 DT = 1.0 / 240.0
@@ -71,12 +71,7 @@ class Outcome:
 
 def perturbation_directions(axis: np.ndarray, n: int) -> np.ndarray:
     """n unit directions evenly spread in the plane perpendicular to `axis` [3]."""
-    ref = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = np.cross(axis, ref)
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(axis, e1)
-    angles = 2 * np.pi * np.arange(n) / n
-    return np.cos(angles)[:, None] * e1 + np.sin(angles)[:, None] * e2
+    return perpendicular(np.tile(axis, (n, 1)), 2 * np.pi * np.arange(n) / n)
 
 
 def principal_frame(geometry: Geometry, dynamics: Dynamics) -> tuple[np.ndarray, np.ndarray]:
