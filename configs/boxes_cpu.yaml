@@ -1,9 +1,9 @@
 # Boxes sized for a laptop CPU (about 1.5 h end to end on 2 idle cores, estimated from its stages):
-# 250 training geometries x 4
-# dynamics samples (the paper: 1000 x 5) with the paper's 50 labelled grasps (+10 validation),
-# 50 held-out test geometries x 2 = 100 test objects with the paper's 200 evaluation grasps and a
-# candidate pool of 200 (the paper: 500). Boxes are sized like the robot blocks of Fig. 10
-# (family defaults: a 4-7 cm cross-section, a 5-16 cm long side).
+# 250 training geometries x 4 dynamics samples (the paper: 1000 x 5) with the paper's 50 labelled
+# grasps (+10 validation); 50 held-out test geometries x 4 = 200 test objects with the paper's 200
+# evaluation grasps and a candidate pool of 200 (the paper: 500). Boxes are sized like the robot
+# blocks of Fig. 10 (family defaults: a 4-7 cm cross-section, a 5-16 cm long side). The GNP is
+# trained with the paper's plain ELBO; boxes_cpu_dynamics.yaml trains gnp's default.
 name: boxes_cpu
 seed: 0
 families:
