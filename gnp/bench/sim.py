@@ -20,7 +20,7 @@ import numpy as np
 import pybullet_data
 
 from gnp.config import Config
-from gnp.data.objects import ObjectSpec, geometry_for
+from gnp.data.objects import ObjectSpec, geometry_for, usable_geometries
 from gnp.objects import sample_dynamics
 from gnp.sim.grasps import GraspError, sample_grasps
 from gnp.sim.labeller import Labeller
@@ -46,7 +46,8 @@ def _bench_family(family: str, n_grasps: int, per_object: int, seed: int, mesh_o
             "name": "bench-sim", "seed": seed,
             "families": [{"name": family, "train_geometries": count, "test_geometries": 0, **extra}],
         })
-        return _bench(cfg, family, n_grasps, per_object, seed, count)
+        usable = usable_geometries(cfg.family(family))
+        return _bench(cfg, family, n_grasps, per_object, seed, count if usable is None else usable)
 
 
 def _bench(cfg: Config, family: str, n_grasps: int, per_object: int, seed: int, count: int) -> dict:

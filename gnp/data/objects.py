@@ -66,6 +66,12 @@ def _mesh_family(mesh_dir: str) -> tuple[Geometry, ...]:
     return tuple(geometries)
 
 
+def usable_geometries(fam: FamilyConfig) -> int | None:
+    """How many usable geometries a mesh folder holds (read once per process); None for the
+    generated families, which have no limit."""
+    return len(_mesh_family(str(fam.mesh_dir))) if fam.name == "meshes" else None
+
+
 def geometry_for(fam: FamilyConfig, index: int, seed: int) -> Geometry:
     """Geometry `index` of a family: generated, or the index-th usable file of a mesh folder."""
     if fam.name == "meshes":
