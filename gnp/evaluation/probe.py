@@ -38,21 +38,18 @@ def _r2(truth: np.ndarray, predicted: np.ndarray) -> float:
 
 
 @torch.inference_mode()
-def _encode(model: GNP, data: GraspDataset, k: int, n_grasps: int) -> tuple[np.ndarray, torch.Tensor]:
-    """Posterior means [n, d] after each object's first k grasps, and the decoder features of
-    grasps k.. n_grasps [n, n_grasps - k, H] (computed once per object)."""
-    means, features = [], []
+def _embed(model: GNP, data: GraspDataset, n_grasps: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Embeddings `[n, n_grasps, E]` and labels `[n, n_grasps]` of each object's first grasps
+    (computed once; every context size slices them)."""
+    embeddings, labels = [], []
     for start in range(0, len(data), _CHUNK):
         items = [data[i] for i in range(start, min(start + _CHUNK, len(data)))]
         cloud = torch.stack([it["object_cloud"] for it in items])
         grasps = torch.stack([it["grasps"][:n_grasps] for it in items])
         local = torch.stack([it["local"][:n_grasps] for it in items])
-        labels = torch.stack([it["labels"][:n_grasps] for it in items])
-        emb = model.embedder.embed_grasps(model.embedder.embed_object(cloud), grasps, local)
-        mu, _ = model.posterior(emb[:, :k], labels[:, :k])
-        means.append(mu.numpy())
-        features.append(model.decoder.grasp_features(emb[:, k:]))
-    return np.concatenate(means), torch.cat(features)
+        embeddings.append(model.embedder.embed_grasps(model.embedder.embed_object(cloud), grasps, local))
+        labels.append(torch.stack([it["labels"][:n_grasps] for it in items]))
+    return torch.cat(embeddings), torch.cat(labels)
 
 
 def _siblings(data: GraspDataset) -> np.ndarray:
@@ -88,24 +85,27 @@ def latent_probe(model: GNP, train: GraspDataset, test: GraspDataset,
     if not usable or len(test) < 2:
         return {}
     first_target = max(usable)
-    labels = np.stack([test[i]["labels"][first_target:n_test].numpy() for i in range(len(test))])
+    emb_train, y_train = _embed(model, train, first_target)
+    emb_test, y_test = _embed(model, test, n_test)
+    labels = y_test[:, first_target:].numpy()
     other = _siblings(test)
     theta_train, theta_test = train.dynamics, test.dynamics
     out: dict[str, float] = {}
+    with torch.inference_mode():
+        h = model.decoder.grasp_features(emb_test[:, first_target:])
     for k in usable:
-        z_train, _ = _encode(model, train, k, k)
-        z_test, h = _encode(model, test, k, n_test)
-        h = h[:, first_target - k:]
+        with torch.inference_mode():
+            z_train = model.posterior(emb_train[:, :k], y_train[:, :k])[0].numpy()
+            z = model.posterior(emb_test[:, :k], y_test[:, :k])[0]
+            own = model.decoder.logits(h, z.unsqueeze(1)).squeeze(1).sigmoid().numpy()
+            swapped = model.decoder.logits(h, z[other].unsqueeze(1)).squeeze(1).sigmoid().numpy()
+        z_test = z.numpy()
         design = np.column_stack([z_train, np.ones(len(z_train))])
         weights, *_ = np.linalg.lstsq(design, theta_train, rcond=None)
         predicted = np.column_stack([z_test, np.ones(len(z_test))]) @ weights
         out[f"com_r2_ctx_{k}"] = _r2(theta_test[:, :3], predicted[:, :3])
         out[f"mass_r2_ctx_{k}"] = _r2(theta_test[:, 3:4], predicted[:, 3:4])
         out[f"friction_r2_ctx_{k}"] = _r2(theta_test[:, 4:5], predicted[:, 4:5])
-        with torch.inference_mode():
-            z = torch.from_numpy(z_test)
-            own = model.decoder.logits(h, z.unsqueeze(1)).squeeze(1).sigmoid().numpy()
-            swapped = model.decoder.logits(h, z[other].unsqueeze(1)).squeeze(1).sigmoid().numpy()
         out[f"ap_own_ctx_{k}"] = _median_ap(labels, own)
         out[f"ap_other_ctx_{k}"] = _median_ap(labels, swapped)
     return out
