@@ -20,8 +20,17 @@ features:
 model:
   global_widths: [64, 128, 256]
   local_widths: [32, 64, 128]
+evaluation:
+  # The sweep scores the first 200 of the 500 test objects against IBIS with 1,000 particles: on
+  # two cores a 10,000-particle filter takes more than half an hour per 200 objects. Remove these
+  # lines for the paper's full sweep (500 objects, SIS and IBIS, 10 to 10,000 particles).
+  max_objects: 200
+  steps: [0, 1, 2, 3, 4, 5, 6, 8, 10, 15, 20, 25]
+  particle_counts: [1000]
+  pf_methods: [ibis]
+  pf_sources: [replay]
 train:
-  epochs: 30
+  epochs: 20
   batch_size: 16
   patience: 8
 runner:

@@ -12,11 +12,12 @@ from prefect import flow, get_run_logger, task
 
 from gnp.config import Config
 from gnp.models import training
+from gnp.models.identity import KINDS, Kind
 from gnp.models.training import TrainResult
 
 
 @task(name="train-model", task_run_name="train-{family}-{kind}")
-def train_task(cfg: Config, dataset_root: Path, family: str, kind: training.Kind,
+def train_task(cfg: Config, dataset_root: Path, family: str, kind: Kind,
                tracking_uri: str | None) -> TrainResult:
     return training.train(cfg, dataset_root, kind, tracking_uri=tracking_uri, family=family)
 
@@ -26,7 +27,7 @@ def train_flow(cfg: Config, dataset_root: Path,
                tracking_uri: str | None = None) -> list[TrainResult]:
     """Train both models for every family of `cfg` on the dataset in `dataset_root`."""
     results = [train_task(cfg, Path(dataset_root), fam.name, kind, tracking_uri)
-               for fam in cfg.families for kind in training.KINDS]
+               for fam in cfg.families for kind in KINDS]
     get_run_logger().info(training.summary(results))
     return results
 

@@ -2,7 +2,8 @@
 
 One `Config` describes an experiment end to end; each stage reads its own group
 (`families`, `grasps`, `label`, `features`, ...). `Config.hash()` is the cache key of what a
-stage produces, so a change to any field that matters gives a new dataset or model.
+stage produces, so a change to any field that matters gives a new dataset or model. It stays one
+module: the sections are validated and hashed together, and `load_config` is their one reader.
 """
 
 from __future__ import annotations
@@ -143,7 +144,9 @@ class FeatureConfig(_Strict):
 
 
 class EvaluationConfig(_Strict):
-    """The adaptation experiments (docs/design.md §7–§8) and the sweep over methods."""
+    """The adaptation experiments (docs/design.md §7–§8) and the sweep over their points."""
+
+    model_config = ConfigDict(serialize_by_alias=True)
 
     n_steps: int = Field(default=25, ge=1)
     steps: tuple[int, ...] = tuple(range(26))
@@ -153,7 +156,11 @@ class EvaluationConfig(_Strict):
     """Evaluate only the first test objects (CPU configs); None = all."""
     strategies: tuple[Literal["random", "ig"], ...] = ("random", "ig")
     particle_counts: tuple[int, ...] = (10, 100, 1000, 10000)
-    pf_methods: tuple[Literal["sis", "ibis"], ...] = ("sis", "ibis")
+    pf_algorithms: tuple[Literal["sis", "ibis"], ...] = Field(default=("sis", "ibis"),
+                                                             serialization_alias="pf_methods")
+    """Particle-filter algorithms of the PF points. Dumped, hashed and logged under its earlier
+    name `pf_methods`, so that config hashes, sweep IDs and MLflow params stay what they were; a
+    config may give either name."""
     planners: tuple[Literal["mc", "ml"], ...] = ("mc", "ml")
     pf_sources: tuple[Literal["replay", "random", "ig"], ...] = ("replay", "ig")
     """Where PF grasps come from: replaying the GNP's IG choices (as in the paper), or its own."""
@@ -161,6 +168,18 @@ class EvaluationConfig(_Strict):
     """Also run the simulated robot demo of Fig. 10 (needs a Boxes-trained model)."""
     demo_pool: int = Field(default=200, ge=20)
     """Labelled 5 N candidates per demo block for adaptation, and as many for the test trials."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _pf_methods(cls, data: object) -> object:
+        """`pf_methods` (configs and manifests from before `pf_algorithms`) sets `pf_algorithms`."""
+        if not (isinstance(data, dict) and "pf_methods" in data):
+            return data
+        if "pf_algorithms" in data:
+            raise ValueError("pf_methods: give either pf_algorithms or pf_methods (the old name)")
+        data = dict(data)
+        data["pf_algorithms"] = data.pop("pf_methods")
+        return data
 
     @model_validator(mode="after")
     def _steps(self) -> EvaluationConfig:

@@ -2,7 +2,9 @@
 runner a config asks for.
 
 Prefect starts a temporary local server on first use and needs a writable home; MLflow's
-telemetry is off. Values already in the environment win.
+telemetry is off. Values already in the environment win. The task runner stays in this module:
+its class is pickled with every flow run under this module's name
+(`gnp.runtime.RestartingProcessPoolTaskRunner`), which workers started by older runs import.
 """
 
 from __future__ import annotations

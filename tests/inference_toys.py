@@ -90,11 +90,8 @@ class ToyGNP(nn.Module):
     def prior(self, batch_shape: tuple[int, ...]) -> tuple[Tensor, Tensor]:
         return torch.zeros(*batch_shape, self.d), torch.ones(*batch_shape, self.d)
 
-    def grasp_features(self, x: Tensor) -> Tensor:
-        return self.grasp(x)
-
-    def logits(self, h: Tensor, z: Tensor) -> Tensor:
-        return self.decoder(h.unsqueeze(-3) + self.latent(z).unsqueeze(-2)).squeeze(-1)
+    def logits(self, x: Tensor, z: Tensor) -> Tensor:
+        return self.decoder(self.grasp(x).unsqueeze(-3) + self.latent(z).unsqueeze(-2)).squeeze(-1)
 
     def posterior(self, x: Tensor, labels: Tensor) -> tuple[Tensor, Tensor]:
         """q(z | D) of a whole set `x [..., n, Dx]` in one pass (what the belief must match)."""
@@ -116,7 +113,7 @@ def train(
         t = int(torch.randint(0, n_grasps + 1, (), generator=generator))
         mu_c, sigma_c = model.posterior(x[:, :t], y[:, :t]) if t else model.prior((batch,))
         z = mu_t + sigma_t * torch.randn(mu_t.shape, generator=generator)
-        logits = model.logits(model.grasp_features(x), z.unsqueeze(-2)).squeeze(-2)
+        logits = model.logits(x, z.unsqueeze(-2)).squeeze(-2)
         bce = nn.functional.binary_cross_entropy_with_logits(logits, y, reduction="sum")
         q_t = torch.distributions.Normal(mu_t, sigma_t)
         q_c = torch.distributions.Normal(mu_c, sigma_c)

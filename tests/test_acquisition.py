@@ -10,11 +10,13 @@ from inference_toys import HIGH, LOW, Logistic, ToyGNP
 
 from gnp.acquisition import bald, choose, info_gain, score
 from gnp.bench import inference as bench
+from gnp.config import GraspConfig
 from gnp.inference import AmortizedBelief, ParticleFilter
 from gnp.planning import expected_reward, min_force, most_feasible, normalised_regret
-from gnp.planning.reward import F_MAX
 
 TASK = Logistic(a=4.0, b=0.5)
+FORCES = GraspConfig().force
+F_MAX = FORCES[1]
 
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -35,7 +37,7 @@ def gnp_belief(n_observed: int, seed: int = 0, **kwargs) -> AmortizedBelief:
 
 
 def pf_belief(n_observed: int, seed: int = 0, n: int = 400) -> ParticleFilter:
-    belief = ParticleFilter(TASK, LOW, HIGH, n, method="ibis", seed=seed)
+    belief = ParticleFilter(TASK, LOW, HIGH, n, pf_algorithm="ibis", seed=seed)
     if n_observed:
         belief.update(*data(n_observed, seed))
     return belief
@@ -56,7 +58,7 @@ def brute_force_ig(belief: AmortizedBelief, history, candidates, z) -> list[floa
         a = candidates[j : j + 1]
         p1 = 0.0
         for k in range(z.shape[0]):
-            p1 += float(model.logits(model.grasp_features(a), z[k : k + 1]).sigmoid()) / z.shape[0]
+            p1 += float(model.logits(a, z[k : k + 1]).sigmoid()) / z.shape[0]
         expected = 0.0
         for label, p in ((0.0, 1 - p1), (1.0, p1)):
             sigma = model.posterior(torch.cat([x, a]), torch.cat([y, torch.tensor([label])]))[1]
@@ -78,7 +80,7 @@ def test_information_gain_equals_brute_force(n_observed):
     expected = brute_force_ig(belief, history, candidates, belief.sample(32))
     assert gains.shape == (7,)
     assert torch.allclose(gains, torch.tensor(expected, dtype=torch.float64), atol=1e-5)
-    at_mean = info_gain.score(belief, candidates, method="mean")
+    at_mean = info_gain.score(belief, candidates, prediction="mean")
     expected = brute_force_ig(belief, history, candidates, belief.mean()[None])
     assert torch.allclose(at_mean, torch.tensor(expected, dtype=torch.float64), atol=1e-5)
 
@@ -121,7 +123,7 @@ def test_ig_strategy_dispatches_on_the_belief_and_choose_takes_the_argmax():
     assert choose("ig", pf, candidates, rng) == int(bald.score(pf, candidates).argmax())
     gnp = gnp_belief(5, method="mean")
     assert choose("ig", gnp, candidates, rng) == int(
-        info_gain.score(gnp, candidates, method="mean").argmax()
+        info_gain.score(gnp, candidates, prediction="mean").argmax()
     )
     assert torch.equal(score(lambda b, c: c[:, 0], pf, candidates), candidates[:, 0])
 
@@ -181,7 +183,7 @@ def test_min_force_is_the_brute_force_argmax_of_expected_reward(make, planner):
     candidates, _ = data(40, seed=12)
     forces = 5 + 15 * torch.rand(40, generator=torch.Generator().manual_seed(3))
     state = belief.generator.get_state()
-    chosen = min_force(belief, candidates, forces, planner=planner)
+    chosen = min_force(belief, candidates, forces, FORCES, planner=planner)
     belief.generator.set_state(state)
     params = belief.sample(128) if planner == "mc" else belief.mean()[None]
     rewards = []
@@ -193,18 +195,29 @@ def test_min_force_is_the_brute_force_argmax_of_expected_reward(make, planner):
         rewards.append(p * (F_MAX - float(forces[j])) + (1 - p) * -F_MAX)
     assert chosen == max(range(40), key=rewards.__getitem__)
     with pytest.raises(ValueError, match="planner"):
-        min_force(belief, candidates, forces, planner="greedy")
+        min_force(belief, candidates, forces, FORCES, planner="greedy")
 
 
 def test_expected_reward_and_regret():
     p = torch.tensor([1.0, 0.0, 0.5])
     forces = torch.tensor([5.0, 10.0, 20.0])
-    assert expected_reward(p, forces).tolist() == [15.0, -20.0, -10.0]
+    assert expected_reward(p, forces, F_MAX).tolist() == [15.0, -20.0, -10.0]
     labels = torch.tensor([0, 1, 1])
-    assert normalised_regret(forces, labels, 1) == 0.0
-    assert normalised_regret(forces, labels, 2) == pytest.approx(10 / 15)
-    assert normalised_regret(forces, labels, 0) == pytest.approx((10 + 20) / 15)
-    assert normalised_regret(forces, torch.zeros(3), 0) is None
+    assert normalised_regret(forces, labels, 1, FORCES) == 0.0
+    assert normalised_regret(forces, labels, 2, FORCES) == pytest.approx(10 / 15)
+    assert normalised_regret(forces, labels, 0, FORCES) == pytest.approx((10 + 20) / 15)
+    assert normalised_regret(forces, torch.zeros(3), 0, FORCES) is None
+
+
+def test_reward_and_regret_scale_come_from_the_force_range():
+    """F_max is the range's top and the regret's scale its width: 5–20 N gives 20 and 15, another
+    range other numbers, and a single force no regret for a stable choice."""
+    p = torch.tensor([1.0, 0.0])
+    forces = torch.tensor([12.0, 30.0])
+    assert expected_reward(p, forces, 40.0).tolist() == [28.0, -40.0]
+    labels = torch.tensor([1, 1])
+    assert normalised_regret(forces, labels, 1, (10.0, 40.0)) == pytest.approx(18 / 30)
+    assert normalised_regret(torch.tensor([5.0, 5.0]), labels, 0, (5.0, 5.0)) == 0.0
 
 
 # --- benchmark ----------------------------------------------------------------------------------
@@ -219,9 +232,9 @@ def test_benchmark_reports_update_and_ig_times():
     stats = {"wall_mean", "wall_std", "cpu_mean", "cpu_std", "n"}
     assert set(result["gnp"]) == {"update", "ig"} and set(result["gnp"]["update"]) == stats
     assert set(result["pf"]) == {"sis", "ibis"}
-    for method in ("sis", "ibis"):
-        assert set(result["pf"][method]) == {"10", "100"}
-        entry = result["pf"][method]["100"]
+    for pf_algorithm in ("sis", "ibis"):
+        assert set(result["pf"][pf_algorithm]) == {"10", "100"}
+        entry = result["pf"][pf_algorithm]["100"]
         assert set(entry["update"]) == stats and entry["update"]["n"] == 2
         assert set(entry["ratio"]) == {"update_wall", "update_cpu", "ig_wall", "ig_cpu"}
         assert all(v > 0 for v in entry["ratio"].values())

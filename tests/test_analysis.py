@@ -16,6 +16,7 @@ from gnp.analysis import runs
 from gnp.analysis.figures import SWEEP_FIGURES
 from gnp.analysis.report import write_report
 from gnp.cli import main
+from gnp.evaluation.names import STEP_METRICS
 
 NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "analysis.ipynb"
 COMPARE = "tiny-compare"
@@ -50,9 +51,9 @@ def test_step_metrics_from_mlflow_match_the_flow_table(two_sweeps):
     keys = ["family", "key", "planner", "step"]
     merged = flow.merge(s.metrics, on=keys, suffixes=("_flow", "_mlflow"), validate="one_to_one")
     assert len(merged) == len(flow) == len(s.metrics)
-    for name in runs.STEP_METRICS:
+    for name in STEP_METRICS:
         pd.testing.assert_series_equal(merged[f"{name}_flow"], merged[f"{name}_mlflow"], check_names=False)
-    for name in ("method", "strategy", "n_particles", "replay"):
+    for name in ("belief", "method", "strategy", "n_particles", "replay"):
         assert (merged[f"{name}_flow"] == merged[f"{name}_mlflow"]).all(), name
     assert set(s.timings["key"]) == set(flow["key"])
     assert list(s.demo["block"]) == ["block 1", "block 2"]

@@ -201,12 +201,18 @@ def test_a_killed_process_pool_worker_is_retried_in_place(prefect_harness, cfg, 
     root = tmp_path / "killed"
     killed: list[int] = []
 
+    def command(p: psutil.Process) -> str:
+        try:
+            return " ".join(p.cmdline())
+        except psutil.Error:  # gone, or a zombie not yet reaped
+            return ""
+
     def kill_a_worker() -> None:
         deadline = time.monotonic() + 900
         while time.monotonic() < deadline:
             done = len(list((root / "chunks").glob("[0-9]*"))) if (root / "chunks").exists() else 0
             workers = [p for p in psutil.Process().children(recursive=True)
-                       if "spawn_main" in " ".join(p.cmdline()) and "resource_tracker" not in " ".join(p.cmdline())]
+                       if "spawn_main" in command(p) and "resource_tracker" not in command(p)]
             if done >= 1 and workers and done < n_chunks - 1:
                 os.kill(workers[0].pid, signal.SIGKILL)
                 killed.append(workers[0].pid)

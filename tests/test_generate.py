@@ -22,6 +22,7 @@ from gnp.config import Config, ConfigError, load_config
 from gnp.data import generate as gen
 from gnp.data import store
 from gnp.data.dataset import GraspDataset
+from gnp.models.config import GRASP_DIM
 
 # The table columns that docs/design.md §9 keeps stable.
 STABLE_OBJECT_COLUMNS = {"object_id", "geometry_id", "family", "mass", "friction",
@@ -87,7 +88,7 @@ def test_library_steps_write_spec_layout(tmp_path):
     assert all(s["reused"] for s in again)
     test = GraspDataset(tmp_path, "test", ("eval",))
     item = test[0]
-    assert item["grasps"].shape == (3, 13) and item["local"].shape == (3, 8, 3)
+    assert item["grasps"].shape == (3, GRASP_DIM) and item["local"].shape == (3, 8, 3)
     assert item["object_cloud"].shape == (16, 3) and item["dynamics"].shape == (5,)
 
 

@@ -91,8 +91,8 @@ def test_ibis_matches_the_exact_posterior_where_sis_collapses():
     x_test, _ = observations(30, seed=2)
     grid = Grid(TASK, 201)
     n = 10_000
-    ibis = ParticleFilter(TASK, LOW, HIGH, n, method="ibis", seed=0)
-    sis = ParticleFilter(TASK, LOW, HIGH, n, method="sis", seed=0)
+    ibis = ParticleFilter(TASK, LOW, HIGH, n, pf_algorithm="ibis", seed=0)
+    sis = ParticleFilter(TASK, LOW, HIGH, n, pf_algorithm="sis", seed=0)
     d_mean, d_pred = [], []
     for step in range(50):
         batch = slice(4 * step, 4 * step + 4)
@@ -113,7 +113,7 @@ def test_ibis_matches_the_exact_posterior_where_sis_collapses():
 
 
 def test_predictions_average_every_weighted_particle():
-    pf = ParticleFilter(TASK, LOW, HIGH, 300, method="sis", seed=4)
+    pf = ParticleFilter(TASK, LOW, HIGH, 300, pf_algorithm="sis", seed=4)
     x, y = observations(10, seed=5)
     pf.update(x, y)
     x_test, _ = observations(7, seed=6)
@@ -131,7 +131,7 @@ def test_support_merges_duplicates_and_skips_only_negligible_weight():
     assert {tuple(p.tolist()) for p in kept} == {(0.0, 1.0), (2.0, 3.0)}
     assert float(w.sum()) == pytest.approx(1.0, abs=1e-9)
     assert float(w[[tuple(p.tolist()) for p in kept].index((0.0, 1.0))]) == pytest.approx(0.5)
-    pf = ParticleFilter(TASK, LOW, HIGH, 2000, method="ibis", seed=1)
+    pf = ParticleFilter(TASK, LOW, HIGH, 2000, pf_algorithm="ibis", seed=1)
     pf.update(*observations(15, seed=2))
     assert pf.n_resampled > 0
     x_test, _ = observations(9, seed=3)
@@ -168,7 +168,7 @@ def test_impossible_observation_is_reported_not_nan():
 def test_near_impossible_observations_keep_weights_finite():
     """Sharp likelihoods that underflow to 0/1 in float32 for most particles."""
     sharp = Logistic(a=500.0)
-    pf = ParticleFilter(sharp, LOW, HIGH, 1000, method="ibis")
+    pf = ParticleFilter(sharp, LOW, HIGH, 1000, pf_algorithm="ibis")
     x, y = observations(40, seed=8)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DegenerateWeightsWarning)
@@ -214,8 +214,8 @@ def test_amortized_predict_monte_carlo_and_posterior_mean():
     belief.generator.set_state(state)
     z = belief.sample(16)
     with torch.no_grad():
-        expected = model.logits(model.grasp_features(x_test), z).sigmoid().mean(0)
-        at_mean = model.logits(model.grasp_features(x_test), belief.mean()[None]).sigmoid()[0]
+        expected = model.logits(x_test, z).sigmoid().mean(0)
+        at_mean = model.logits(x_test, belief.mean()[None]).sigmoid()[0]
     assert torch.allclose(mc, expected)
     assert torch.allclose(belief.predict(x_test, method="mean"), at_mean)
 
@@ -276,8 +276,8 @@ def test_misshapen_input_is_rejected(belief):
 
 
 def test_bad_configuration_is_rejected():
-    with pytest.raises(ValueError, match="method"):
-        ParticleFilter(TASK, LOW, HIGH, 10, method="smc")
+    with pytest.raises(ValueError, match="pf_algorithm"):
+        ParticleFilter(TASK, LOW, HIGH, 10, pf_algorithm="smc")
     with pytest.raises(ValueError, match="low < high"):
         ParticleFilter(TASK, HIGH, LOW, 10)
     with pytest.raises(ValueError, match="kernel"):

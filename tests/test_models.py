@@ -11,7 +11,11 @@ from gnp.models.components.decoder import Decoder
 from gnp.models.components.encoder import Encoder
 from gnp.models.components.grasp_embedding import GraspEmbedder
 from gnp.models.components.pointnet import PointNet
+from gnp.inference import AmortizedBelief
+from gnp.inference.models import GNPModel, ObservationLikelihood
+from gnp.models import datamodule
 from gnp.models.config import DYNAMICS_DIM, GRASP_DIM, ModelConfig, TrainConfig
+from gnp.models.export import GNPPredictor, ObservationPredictor
 from gnp.models.gnp import GNP, ObservationModel
 from gnp.models.loss import dynamics_nll, gnp_loss, observation_loss
 from gnp.models.modules import GNPModule, ObservationModule
@@ -28,17 +32,7 @@ pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def random_batch(b: int = 2, t: int = 6, m: int = 4, p: int = 32, n_local: int = 8) -> dict:
-    g = torch.Generator().manual_seed(0)
-    return {
-        "object_cloud": torch.randn(b, p, 3, generator=g),
-        "context_grasps": torch.randn(b, t, GRASP_DIM, generator=g),
-        "context_local": torch.randn(b, t, n_local, 3, generator=g),
-        "context_labels": torch.randint(0, 2, (b, t), generator=g).float(),
-        "target_grasps": torch.randn(b, m, GRASP_DIM, generator=g),
-        "target_local": torch.randn(b, m, n_local, 3, generator=g),
-        "target_labels": torch.randint(0, 2, (b, m), generator=g).float(),
-        "dynamics": torch.rand(b, DYNAMICS_DIM, generator=g) * 2 - 1,
-    }
+    return datamodule.random_batch(b, t, m, p, n_local, torch.Generator().manual_seed(0))
 
 
 # ---------------------------------------------------------------- components
@@ -134,12 +128,45 @@ def test_gnp_and_observation_model_shapes() -> None:
     assert emb.shape == (2, 6, gnp.embedder.embedding_dim)
     mu, sigma = gnp.posterior(emb, batch["context_labels"])
     assert mu.shape == sigma.shape == (2, TINY.latent_dim)
-    assert gnp.predict(batch, mu).shape == (2, 4)
-    probs = gnp.predict(batch, torch.randn(2, 9, TINY.latent_dim))
+    _, targets = gnp.embed_batch(batch)
+    assert gnp.logits(targets, mu.unsqueeze(1)).shape == (2, 1, 4)
+    probs = gnp.logits(targets, torch.randn(2, 9, TINY.latent_dim)).sigmoid()
     assert probs.shape == (2, 9, 4) and ((probs >= 0) & (probs <= 1)).all()
     obs = ObservationModel(TINY)
-    assert obs.predict(batch).shape == (2, 4)
-    assert obs.predict(batch, torch.randn(2, 11, DYNAMICS_DIM)).shape == (2, 11, 4)
+    emb = obs.embed(batch["object_cloud"], batch["target_grasps"], batch["target_local"])
+    assert obs.logits(emb, torch.randn(2, 11, DYNAMICS_DIM)).shape == (2, 11, 4)
+
+
+def test_training_and_inference_paths_see_the_same_grasps() -> None:
+    """A batch's embeddings (loss, modules, metrics) equal those of each object's grasps embedded
+    on their own (export, beliefs, sweeps), and every path scores them alike."""
+    batch = random_batch(b=3, t=7, m=5)
+    torch.manual_seed(0)
+    gnp, obs = GNP(TINY).eval(), ObservationModel(TINY).eval()
+    with torch.no_grad():
+        context, targets = gnp.embed_batch(batch)
+        mu, _ = gnp.posterior(context, batch["context_labels"])
+        trained = gnp.logits(targets, mu.unsqueeze(1)).squeeze(1)
+        exported = GNPPredictor(gnp)(*(batch[k] for k in GNPPredictor.input_names))
+        assert torch.allclose(exported, trained.sigmoid())
+        for i in range(3):
+            one = {k: v[i : i + 1] for k, v in batch.items()}
+            cloud = one["object_cloud"]
+            x_context = gnp.embed(cloud, one["context_grasps"], one["context_local"])[0]
+            x_targets = gnp.embed(cloud, one["target_grasps"], one["target_local"])[0]
+            assert torch.allclose(x_context, context[i]) and torch.allclose(x_targets, targets[i])
+            belief = AmortizedBelief(GNPModel(gnp), method="mean")
+            belief.update(x_context, one["context_labels"][0])
+            assert torch.allclose(belief.mean(), mu[i], atol=1e-6)
+            assert torch.allclose(belief.predict(x_targets), trained[i].sigmoid())
+
+        dynamics = batch["dynamics"]
+        exported = ObservationPredictor(obs)(*(batch[k] for k in ObservationPredictor.input_names))
+        likelihood = ObservationLikelihood(obs)
+        for i in range(3):
+            h = likelihood.features(batch["object_cloud"][i], batch["target_grasps"][i],
+                                    batch["target_local"][i])
+            assert torch.allclose(likelihood(dynamics[i : i + 1], h)[0], exported[i])
 
 
 def test_losses_finite_and_prior_kl_at_t0() -> None:
@@ -184,14 +211,40 @@ def test_dynamics_supervision_term() -> None:
     assert all(g is not None for g in head) and sum(g.abs().sum() for g in head) > 0
 
 
+def test_standardised_dynamics_supervision() -> None:
+    """With (mean, std) the NLL is that of the standardised θ; the module keeps the stats in its
+    hparams (a checkpoint reloads them) and trains with them."""
+    gnp, batch = GNP(TINY), random_batch()
+    mean, std = torch.full((DYNAMICS_DIM,), 0.1), torch.full((DYNAMICS_DIM,), 0.2)
+    torch.manual_seed(0)
+    standardised = gnp_loss(gnp, batch, 3, dynamics_weight=1.0, dynamics_stats=(mean, std))
+    torch.manual_seed(0)
+    plain = gnp_loss(gnp, {**batch, "dynamics": (batch["dynamics"] - 0.1) / 0.2}, 3,
+                     dynamics_weight=1.0)
+    torch.testing.assert_close(standardised.dynamics_nll, plain.dynamics_nll)
+    torch.testing.assert_close(standardised.loss, plain.loss)
+    stats = ([0.1] * DYNAMICS_DIM, [0.2] * DYNAMICS_DIM)
+    module = GNPModule(TINY, TrainConfig(), stats)
+    clone = GNPModule(**module.hparams)
+    assert clone.hparams["dynamics_stats"] == stats
+    torch.testing.assert_close(clone.dynamics_stats, torch.tensor(stats))
+    assert GNPModule(TINY).dynamics_stats is None
+
+
 def test_module_context_sampling_and_hparams() -> None:
+    """The module keeps the data module's context size T, shuffles it and draws t in range."""
     train = TrainConfig(full_context=(3, 4), partial_context=(1, 2), kl_warmup_steps=10)
     module = GNPModule(TINY, train)
+    batch = random_batch()
     for _ in range(10):
-        sliced, t = module.sample_context(random_batch())
-        size = sliced["context_grasps"].shape[1]
-        assert 3 <= size <= 4 and 1 <= t <= 2
-        assert sliced["context_local"].shape[1] == sliced["context_labels"].shape[1] == size
+        shuffled, t = module.sample_context(batch)
+        assert 1 <= t <= 2
+        for key in ("context_grasps", "context_local", "context_labels"):
+            assert shuffled[key].shape == batch[key].shape
+        order = [batch["context_grasps"][0].tolist().index(row)
+                 for row in shuffled["context_grasps"][0].tolist()]
+        assert sorted(order) == list(range(6))
+        assert torch.equal(shuffled["context_labels"], batch["context_labels"][:, order])
     assert module.kl_weight() == pytest.approx(0.1)
     clone = GNPModule(**module.hparams)
     assert clone.model_config == TINY and clone.train_config == module.train_config

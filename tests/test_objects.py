@@ -22,6 +22,7 @@ from gnp.objects import (
     load_mesh_dir,
     make_box,
     make_geometry,
+    principal_frame,
     sample_box,
     sample_dynamics,
     sample_shape,
@@ -185,6 +186,34 @@ def test_sample_dynamics(geometry: Geometry) -> None:
     with pytest.raises(ValueError):
         Dynamics(mass=0.1, friction=0.1, com=np.zeros(2))
     assert not samples[0].com.flags.writeable
+
+
+def test_principal_frame_of_a_box_follows_its_sides() -> None:
+    """The block of Fig. 10 (6 × 14 × 5.5 cm, 236 g): axes along its sides, smallest moment about
+    the long side, moments m (b² + c²) / 12 about the centre, plus m d² about the two axes
+    perpendicular to a CoM offset d along the long side (parallel-axis theorem)."""
+    sides, mass = np.array([0.06, 0.14, 0.055]), 0.236
+    block = make_box("block", sides)
+    squares = sides**2
+    about_centre = mass / 12 * (squares.sum() - squares)  # I_x, I_y, I_z
+    for offset in (0.0, 0.034):
+        axes, moments = principal_frame(block, Dynamics(mass, 0.3, np.array([0.0, offset, 0.0])))
+        expected = about_centre + mass * offset**2 * np.array([1.0, 0.0, 1.0])
+        assert np.allclose(axes.T @ axes, np.eye(3)) and np.isclose(np.linalg.det(axes), 1.0)
+        assert np.allclose(np.abs(axes), [[0, 1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-9), \
+            "columns: the long side (y), then x, then z"
+        assert np.allclose(moments, expected[[1, 0, 2]], rtol=1e-9)
+        assert np.allclose(axes @ np.diag(moments) @ axes.T, np.diag(expected), atol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["torus", "mug", "convex_hull"])
+def test_principal_frame_is_a_rotation(kind: str) -> None:
+    for seed in SEEDS:
+        g = _shape(kind, seed)
+        dynamics = sample_dynamics(g, np.random.default_rng(seed), DynamicsConfig())
+        axes, moments = principal_frame(g, dynamics)
+        assert np.allclose(axes.T @ axes, np.eye(3)) and np.isclose(np.linalg.det(axes), 1.0)
+        assert np.all(np.diff(moments) >= 0) and moments[0] > 0
 
 
 def _l_shape() -> trimesh.Trimesh:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import mlflow
 import pytest
 
+from gnp.evaluation.names import STEP_METRICS
+
 TINY = {
     "name": "tiny-pipeline", "seed": 1, "objects_per_chunk": 3, "runner": {"workers": 2},
     "families": [{"name": "boxes", "train_geometries": 4, "test_geometries": 2,
@@ -17,8 +19,6 @@ TINY = {
     "evaluation": {"n_steps": 3, "steps": [0, 1, 3], "pool_size": 3, "particle_counts": [10],
                    "pf_sources": ["replay"], "demo_pool": 20},
 }
-STEP_METRICS = {"ap_median", "ap_q25", "ap_q75", "success_f20", "success_f15", "success_f10",
-                "minforce_success", "minforce_regret"}
 FIGURES = {f"figures/{name}" for name in (
     "fig4_gnp_vs_pf.png", "fig5_pf_particles.png", "fig6_steps_to_success.png",
     "fig7_ig_vs_random.png", "fig8_planners.png", "fig9_pf_planning.png")}
@@ -50,9 +50,11 @@ def test_evaluate_runs_carry_spec_params_and_step_metrics(pipeline_run):
     for run in runs("evaluate"):
         assert run.data.tags["mlflow.parentRunId"] == parent
         params = run.data.params
-        assert {"method", "strategy", "n_particles", "planner", "family"} <= set(params)
-        assert params["method"] in {"gnp", "pf"} and params["planner"] in {"mc", "ml"}
-        assert STEP_METRICS - {"minforce_regret"} <= set(run.data.metrics)
+        assert {"belief", "method", "strategy", "n_particles", "pf_algorithm", "pf_method", "planner",
+                "family"} <= set(params)
+        assert params["belief"] == params["method"] and params["pf_algorithm"] == params["pf_method"]
+        assert params["belief"] in {"gnp", "pf"} and params["planner"] in {"mc", "ml"}
+        assert set(STEP_METRICS) - {"minforce_regret"} <= set(run.data.metrics)
         steps = [m.step for m in client.get_metric_history(run.info.run_id, "ap_median")]
         assert steps == [0, 1, 3]
         artifacts = [a.path for a in client.list_artifacts(run.info.run_id, "per_object")]

@@ -11,24 +11,31 @@ from __future__ import annotations
 from pathlib import Path
 
 import mlflow
+import numpy as np
 import pandas as pd
 import pytest
 
 from flows.generate import label_chunk_task, track_dataset
 from flows.sweep import (
-    PARENT_FILE,
     demo_table,
     evaluate_point,
     figures_and_tables,
     log_points,
     parent_run,
     reference_levels,
-    sweep_id,
 )
 from flows.train import train_task
 from gnp.config import Config
 from gnp.data import generate as gen
-from gnp.evaluation.sweep import REPLAY_SOURCE, SweepStore, metrics_table, points, timing_table
+from gnp.evaluation.sweep import (
+    PARENT_FILE,
+    REPLAY_SOURCE,
+    SweepStore,
+    metrics_table,
+    points,
+    sweep_id,
+    timing_table,
+)
 from gnp.models import registry
 
 CONFIG = {
@@ -41,7 +48,7 @@ CONFIG = {
               "decoder_widths": [16, 16]},
     "train": {"epochs": 1, "batch_size": 2, "targets": 2},
     "evaluation": {"n_steps": 2, "steps": [0, 2], "pool_size": 2, "particle_counts": [5],
-                   "pf_sources": ["replay"], "pf_methods": ["sis"], "demo_pool": 20},
+                   "pf_sources": ["replay"], "pf_algorithms": ["sis"], "demo_pool": 20},
 }
 
 
@@ -179,6 +186,8 @@ def test_evaluate_point_saves_records_and_its_own_times(cfg: Config, evaluated: 
     assert set(acquired) == set(records["object_id"])
     start, end = store.times("boxes", REPLAY_SOURCE)
     assert 0 < start <= end
+    replaying = next(p for p in points(cfg) if p.replay)
+    assert store.load("boxes", replaying)[1] == acquired, "the PF is given the GNP's grasps, in order"
     before = store.path("boxes", REPLAY_SOURCE).stat().st_mtime_ns
     assert evaluate_point.fn(cfg, dataset[0], sweep_root, "boxes", REPLAY_SOURCE, models, uri) == "gnp-ig"
     assert store.path("boxes", REPLAY_SOURCE).stat().st_mtime_ns == before  # done: not rerun
@@ -217,10 +226,11 @@ def test_log_points_makes_timed_child_runs_once(cfg: Config, evaluated, sweep_ro
             m for m in points(cfg) if m.key == run.data.params["point"]))
         assert (run.info.start_time, run.info.end_time) == (round(start * 1000), round(end * 1000))
         assert [d.dataset.name for d in run.inputs.dataset_inputs] == [dataset[0].name]
-        expected = models.gnp if run.data.params["method"] == "gnp" else models.observation
-        assert run.data.tags["gnp.model"] == expected
+        gnp = run.data.params["belief"] == "gnp"
+        assert run.data.params["method"] == run.data.params["belief"]  # the old name, still logged
+        assert run.data.tags["gnp.model"] == (models.gnp if gnp else models.observation)
         assert [m.model_id for m in run.inputs.model_inputs] == [
-            models.gnp_model_id if run.data.params["method"] == "gnp" else models.observation_model_id]
+            models.gnp_model_id if gnp else models.observation_model_id]
     assert log_points.fn(cfg, sweep_root, parent, dataset[0], {"boxes": models}, metrics, uri) == []
 
 
@@ -230,9 +240,14 @@ def test_sweep_figures_are_written_and_logged(cfg: Config, evaluated, sweep_root
     results = {("boxes", m): store.load("boxes", m)[0] for m in points(cfg)}
     references = reference_levels.fn(cfg, dataset[0], sweep_root, "boxes", models, uri)
     demo = demo_table.fn(cfg, sweep_root, models, uri)
-    figures = figures_and_tables.fn(sweep_root, parent, metrics_table(results, cfg.evaluation.planners),
-                                    timing_table(results), references, demo, "tiny", uri)
+    metrics = metrics_table(results, cfg.evaluation.planners)
+    figures = figures_and_tables.fn(sweep_root, parent, metrics, timing_table(results), references, demo,
+                                    "tiny", uri)
     assert len(figures) == 6 and all(Path(f).stat().st_size > 1000 for f in figures)
+    written = pd.read_csv(sweep_root / "step_metrics.csv")
+    assert written[["family", "key", "planner", "step"]].equals(metrics[["family", "key", "planner", "step"]])
+    for name in ("ap_median", "success_f20", "minforce_success"):
+        assert np.allclose(written[name], metrics[name], equal_nan=True), name
     client = mlflow.MlflowClient(uri)
     assert {a.path for a in client.list_artifacts(parent, "figures")} == {
         f"figures/{Path(f).name}" for f in figures}

@@ -31,13 +31,13 @@ def posterior_entropies(belief: AmortizedBelief, candidates: Tensor) -> Tensor:
 
 @torch.inference_mode()
 def score(
-    belief: AmortizedBelief, candidates: Tensor, n_samples: int = 32, method: str | None = None
+    belief: AmortizedBelief, candidates: Tensor, n_samples: int = 32, prediction: str | None = None
 ) -> Tensor:
-    """Information gain `[M]` (float64, nats) of each candidate `[M, Dx]`; p(y | a, D) by the
-    belief's `method` unless given ("mc" with `n_samples` draws of z, or "mean")."""
+    """Information gain `[M]` (float64, nats) of each candidate `[M, Dx]`; p(y | a, D) as the
+    belief predicts unless `prediction` says how ("mc" with `n_samples` draws of z, or "mean")."""
     if not isinstance(belief, AmortizedBelief):
         raise TypeError(f"info_gain needs an AmortizedBelief, got {type(belief).__name__}")
     belief.validate(candidates, "candidate pool")
     h = posterior_entropies(belief, candidates)
-    p = belief.predict(candidates, method=method, n_samples=n_samples).to(torch.float64)
+    p = belief.predict(candidates, method=prediction, n_samples=n_samples).to(torch.float64)
     return belief.entropy() - torch.lerp(h[0], h[1], p)

@@ -1,11 +1,12 @@
 """The paper's figures from sweep metrics: one implementation each, for flows, notebooks, reports.
 
 Input is the step-metric table of a sweep (`gnp.evaluation.runner.aggregate` rows with the
-point's params: key, method, strategy, n_particles, pf_method, replay, planner, family) and the
-update-timing table (key, method, n_particles, pf_method, update_wall_s mean/std, update_cpu_s
+point's params: key, belief, strategy, n_particles, pf_algorithm, replay, planner, family) and the
+update-timing table (key, belief, n_particles, pf_algorithm, update_wall_s mean/std, update_cpu_s
 mean/std), as `gnp.evaluation.sweep` builds them or `gnp.analysis.runs` loads them from MLflow.
 Figures 4–9, the Fig. 10 demo, training curves and the comparison of two sweeps each return a
-matplotlib Figure; `save_all` writes figures 4–9 as PNGs.
+matplotlib Figure; `save_all` writes figures 4–9 as PNGs. They stay in one module so that every
+figure is drawn with the same line, band and axis helpers.
 """
 
 from __future__ import annotations
@@ -101,8 +102,8 @@ def fig4_gnp_vs_pf(m: pd.DataFrame, note: str | None = None,
     fig, axes = _axes(len(fams))
     mc = m[m["planner"] == "mc"]
     for ax, fam in zip(axes, fams, strict=True):
-        _ap_band(ax, _select(mc, family=fam, method="gnp", strategy="ig"), "GNP (IG)")
-        pf = mc[(mc["family"] == fam) & (mc["method"] == "pf") & (mc["pf_method"] == "ibis")
+        _ap_band(ax, _select(mc, family=fam, belief="gnp", strategy="ig"), "GNP (IG)")
+        pf = mc[(mc["family"] == fam) & (mc["belief"] == "pf") & (mc["pf_algorithm"] == "ibis")
                 & (mc["replay"])]
         if not pf.empty:
             n = pf["n_particles"].max()
@@ -118,22 +119,22 @@ def fig5_pf_particles(m: pd.DataFrame, timings: pd.DataFrame, note: str | None =
     """Left: PF AP per step for each particle count; right: update time vs N against the GNP."""
     fig, (left, right) = _axes(2)
     mc = m[(m["planner"] == "mc") & (m["family"] == _families(m)[0])]
-    counts = sorted(mc.loc[mc["method"] == "pf", "n_particles"].unique())
+    counts = sorted(mc.loc[mc["belief"] == "pf", "n_particles"].unique())
     for n in counts:  # bands of the largest N and the GNP only: more would hide each other
-        rows = mc[(mc["method"] == "pf") & (mc["n_particles"] == n) & (mc["pf_method"] == "ibis")
+        rows = mc[(mc["belief"] == "pf") & (mc["n_particles"] == n) & (mc["pf_algorithm"] == "ibis")
                   & (mc["replay"])].sort_values("step")
         _ap_band(left, rows, f"PF N={n}", band=n == counts[-1])
-    _ap_band(left, _select(mc, method="gnp", strategy="ig"), "GNP", color="k")
+    _ap_band(left, _select(mc, belief="gnp", strategy="ig"), "GNP", color="k")
     left.set(xlabel="adaptation grasps", ylabel="average precision",
              title="AP vs particles (ibis; bands: largest N, GNP)")
-    for pf_method, marker in (("sis", "s"), ("ibis", "o")):
-        rows = timings[(timings["method"] == "pf") & (timings["pf_method"] == pf_method)]
+    for pf_algorithm, marker in (("sis", "s"), ("ibis", "o")):
+        rows = timings[(timings["belief"] == "pf") & (timings["pf_algorithm"] == pf_algorithm)]
         rows = rows.groupby("n_particles", as_index=False).first().sort_values("n_particles")
         if not rows.empty:
             right.errorbar(rows["n_particles"], rows["update_cpu_mean"] * 1e3,
                            yerr=rows["update_cpu_std"] * 1e3, marker=marker, capsize=3,
-                           label=f"PF {pf_method} (CPU)")
-    gnp = timings[timings["method"] == "gnp"]
+                           label=f"PF {pf_algorithm} (CPU)")
+    gnp = timings[timings["belief"] == "gnp"]
     if not gnp.empty:
         right.axhline(gnp["update_cpu_mean"].iloc[0] * 1e3, color="k", ls="--", label="GNP (CPU)")
     right.set(xscale="log", yscale="log", xlabel="particles N", ylabel="update time per grasp (ms, CPU)",
@@ -172,7 +173,7 @@ def fig6_steps_to_success(m: pd.DataFrame, note: str | None = None) -> plt.Figur
                              layout="constrained")
     width = 0.38
     x = np.arange(len(TARGET_SUCCESS))
-    mc = m[(m["planner"] == "mc") & (m["method"] == "gnp")]
+    mc = m[(m["planner"] == "mc") & (m["belief"] == "gnp")]
     top = max(1.0, float(m["step"].max()))
     for i, fam in enumerate(fams):
         for j, (col, level) in enumerate((("success_f20", "easy ≤20 N"), ("success_f10", "hard ≤10 N"))):
@@ -195,7 +196,7 @@ def fig7_ig_vs_random(m: pd.DataFrame, note: str | None = None) -> plt.Figure:
     """GNP median AP per step under IG and random acquisition."""
     fams = _families(m)
     fig, axes = _axes(len(fams))
-    mc = m[(m["planner"] == "mc") & (m["method"] == "gnp")]
+    mc = m[(m["planner"] == "mc") & (m["belief"] == "gnp")]
     for ax, fam in zip(axes, fams, strict=True):
         for strategy in ("ig", "random"):
             _ap_band(ax, _select(mc, family=fam, strategy=strategy), strategy)
@@ -220,7 +221,7 @@ def _minforce(m: pd.DataFrame, groups: list[tuple[str, pd.DataFrame]], title: st
 
 def fig8_planners(m: pd.DataFrame, note: str | None = None) -> plt.Figure:
     """Min-force task with the GNP: Monte Carlo vs Most Likely planner."""
-    gnp = m[(m["method"] == "gnp") & (m["strategy"] == "ig")]
+    gnp = m[(m["belief"] == "gnp") & (m["strategy"] == "ig")]
     groups = [(f"{fam} {planner.upper()}", _select(gnp, family=fam, planner=planner))
               for fam in _families(m) for planner in ("mc", "ml")]
     return _minforce(m, groups, "Fig. 8: Monte Carlo vs Most Likely (GNP)", note)
@@ -229,10 +230,10 @@ def fig8_planners(m: pd.DataFrame, note: str | None = None) -> plt.Figure:
 def fig9_pf_planning(m: pd.DataFrame, note: str | None = None) -> plt.Figure:
     """Min-force task (Monte Carlo planner) with particle filters of each size, first family."""
     fam = _families(m)[0]
-    pf = m[(m["method"] == "pf") & (m["planner"] == "mc") & (m["family"] == fam)
-           & (m["pf_method"] == "ibis") & (m["replay"])]
+    pf = m[(m["belief"] == "pf") & (m["planner"] == "mc") & (m["family"] == fam)
+           & (m["pf_algorithm"] == "ibis") & (m["replay"])]
     groups = [(f"PF N={n}", pf[pf["n_particles"] == n]) for n in sorted(pf["n_particles"].unique())]
-    groups.append(("GNP", _select(m, family=fam, method="gnp", strategy="ig", planner="mc")))
+    groups.append(("GNP", _select(m, family=fam, belief="gnp", strategy="ig", planner="mc")))
     return _minforce(m, groups, f"Fig. 9: particle filters on the min-force task ({fam})", note)
 
 

@@ -3,7 +3,9 @@
 Everything comes from the tracking store (a local SQLite file or a remote server): step metrics
 are rebuilt from the `evaluate` child runs' metric histories, the timing and Fig. 10 tables are
 the `sweep` run's artifacts, training curves are the `train` runs' per-epoch metrics, and the
-dataset summary is the `dataset` run's metrics (docs/design.md §9 names throughout).
+dataset summary is the `dataset` run's metrics (docs/design.md §9 names throughout). Tables carry
+the current column names of `gnp.evaluation.names` also for sweeps logged before them. The module
+stays whole: every loader is a few lines over the same client and artifact helpers.
 """
 
 from __future__ import annotations
@@ -20,10 +22,9 @@ import pandas as pd
 from mlflow.entities import Run
 from mlflow.utils.mlflow_tags import MLFLOW_PARENT_RUN_ID, MLFLOW_RUN_NAME
 
+from gnp.evaluation.names import STEP_METRICS, current_names
 from gnp.tracking import tracking_uri as resolve_uri
 
-STEP_METRICS = ("ap_median", "ap_q25", "ap_q75", "success_f20", "success_f15", "success_f10",
-                "minforce_success", "minforce_regret")
 TRAIN_METRICS = ("train/loss", "train/bce", "train/kl", "val/bce", "val/accuracy", "val/ap",
                  "val/ap_prior")
 NEWEST = ["attributes.start_time DESC"]
@@ -45,7 +46,7 @@ class Sweep:
     timings: pd.DataFrame
     demo: pd.DataFrame | None
     points: pd.DataFrame
-    """One row per `evaluate` run: run_id, run_name and its params."""
+    """One row per `evaluate` run: run_id, run_name and its params (current names added)."""
     n_objects: int | None
     """Test objects per family (from one point's per-object records), None if unknown."""
     references: pd.DataFrame | None = None
@@ -182,15 +183,16 @@ def step_metrics(c: mlflow.MlflowClient, runs: list[Run]) -> pd.DataFrame:
         point = {"family": p["family"], "key": p.get("point", run.data.tags.get(MLFLOW_RUN_NAME, "")),
                  "planner": p["planner"], "method": p["method"], "strategy": p["strategy"],
                  "n_particles": int(p["n_particles"]), "pf_method": p.get("pf_method", ""),
-                 "replay": p.get("replay") == "True"}
+                 "replay": p.get("replay") == "True", "belief": p.get("belief"),
+                 "pf_algorithm": p.get("pf_algorithm")}
         for name in STEP_METRICS:
             if name not in run.data.metrics:
                 continue
             for m in c.get_metric_history(run.info.run_id, name):
                 rows.setdefault((run.info.run_id, m.step), {"step": m.step, **point})[name] = m.value
     columns = ["step", "family", "key", "planner", "method", "strategy", "n_particles", "pf_method",
-               "replay", *STEP_METRICS]
-    table = pd.DataFrame(list(rows.values()), columns=columns)
+               "replay", *STEP_METRICS, "belief", "pf_algorithm"]
+    table = current_names(pd.DataFrame(list(rows.values()), columns=columns))
     return table.sort_values(["family", "key", "planner", "step"], ignore_index=True)
 
 
@@ -208,9 +210,10 @@ def load_sweep(name: str, tracking_uri: str | None = None, sweep: str | None = N
     if timings is None:
         timings = pd.DataFrame(columns=["family", "key", "method", "n_particles", "pf_method", "updates",
                                         "update_wall_mean", "update_wall_std", "update_cpu_mean",
-                                        "update_cpu_std"])
-    return Sweep(experiment=name, run=run, metrics=step_metrics(c, children), timings=timings,
-                 demo=_artifact_csv(c, run.info.run_id, "fig10_demo.csv"), points=points,
+                                        "update_cpu_std", "belief", "pf_algorithm"])
+    return Sweep(experiment=name, run=run, metrics=step_metrics(c, children), timings=current_names(timings),
+                 points=current_names(points),
+                 demo=_artifact_csv(c, run.info.run_id, "fig10_demo.csv"),
                  n_objects=_n_objects(c, children[0].info.run_id),
                  references=_artifact_csv(c, run.info.run_id, "references.csv"))
 

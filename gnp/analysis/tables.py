@@ -14,11 +14,11 @@ def _ms(seconds: float) -> str:
 
 
 def timing_summary(timings: pd.DataFrame) -> pd.DataFrame:
-    """One row per belief (GNP, PF method × N): updates timed, wall and CPU ms per update (mean ± std)."""
+    """One row per belief (GNP, PF algorithm × N): updates timed, wall and CPU ms per update (mean ± std)."""
     rows = []
-    for r in timings.sort_values(["family", "method", "pf_method", "n_particles"]).itertuples():
-        pf = r.method == "pf"
-        rows.append({"family": r.family, "belief": f"PF {r.pf_method}" if pf else "GNP",
+    for r in timings.sort_values(["family", "belief", "pf_algorithm", "n_particles"]).itertuples():
+        pf = r.belief == "pf"
+        rows.append({"family": r.family, "belief": f"PF {r.pf_algorithm}" if pf else "GNP",
                      "particles": str(int(r.n_particles)) if pf else "", "point": r.key,
                      "updates": int(r.updates),
                      "wall ms": f"{_ms(r.update_wall_mean)} ± {_ms(r.update_wall_std)}",
@@ -83,11 +83,11 @@ METRIC_NAMES = {"ap_median": "AP median", "success_f20": "success ≤20 N", "suc
 def point_summary(metrics: pd.DataFrame, points: pd.DataFrame) -> pd.DataFrame:
     """One row per `evaluate` run (point × planner) with its metrics at the last adaptation step."""
     last = _last_step(metrics).rename(columns={"key": "point"})
-    table = points[["run_id", "run_name", "family", "point", "planner", "method", "strategy",
+    table = points[["run_id", "run_name", "family", "point", "planner", "belief", "strategy",
                     "n_particles"]].merge(last, on=["family", "point", "planner"], how="left")
-    table["N"] = [n if m == "pf" else "" for m, n in zip(table["method"], table["n_particles"], strict=True)]
+    table["N"] = [n if b == "pf" else "" for b, n in zip(table["belief"], table["n_particles"], strict=True)]
     table = table.rename(columns={"step": "last step", **METRIC_NAMES})
-    return table[["run_id", "run_name", "family", "method", "strategy", "N", "planner", "last step",
+    return table[["run_id", "run_name", "family", "belief", "strategy", "N", "planner", "last step",
                   *METRIC_NAMES.values()]]
 
 
@@ -106,7 +106,7 @@ def headline(metrics: pd.DataFrame, timings: pd.DataFrame) -> pd.DataFrame:
     mc = metrics[metrics["planner"] == "mc"]
     for fam in sorted(mc["family"].unique()):
         gnp = mc[(mc["family"] == fam) & (mc["key"] == "gnp-ig")].sort_values("step")
-        pf = mc[(mc["family"] == fam) & (mc["method"] == "pf") & (mc["pf_method"] == "ibis")]
+        pf = mc[(mc["family"] == fam) & (mc["belief"] == "pf") & (mc["pf_algorithm"] == "ibis")]
         row = {"family": fam}
         if not gnp.empty:
             first, last = gnp.iloc[0], gnp.iloc[-1]
@@ -119,10 +119,10 @@ def headline(metrics: pd.DataFrame, timings: pd.DataFrame) -> pd.DataFrame:
             last = pf[pf["n_particles"] == n].sort_values("step").iloc[-1]
             row[f"PF ibis N={n} AP @{int(last['step'])}"] = last["ap_median"]
         tf = timings[timings["family"] == fam]
-        g = tf[tf["method"] == "gnp"]
+        g = tf[tf["belief"] == "gnp"]
         if not g.empty:
             row["GNP update (CPU ms)"] = 1e3 * g["update_cpu_mean"].mean()
-        p = tf[(tf["method"] == "pf") & (tf["pf_method"] == "ibis")]
+        p = tf[(tf["belief"] == "pf") & (tf["pf_algorithm"] == "ibis")]
         if not p.empty:
             n = int(p["n_particles"].max())
             row[f"PF ibis N={n} update (CPU ms)"] = 1e3 * p.loc[p["n_particles"] == n, "update_cpu_mean"].mean()

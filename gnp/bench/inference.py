@@ -1,7 +1,7 @@
 """Timing of belief updates and information-gain scoring: the GNP against particle filters (Fig. 5).
 
 `run` takes the model and per-object grasp data, so the same measurement works on trained models
-and real test objects; `random_problem` builds a randomly initialised model of the real sizes for
+and real test objects; `random_problem` builds a randomly initialised GNP of the default sizes for
 a quick run. One thread (`torch.set_num_threads(1)`) for per-core figures; wall and CPU time are
 both reported as mean ± std over every timed call.
 """
@@ -19,7 +19,10 @@ from torch import Tensor, nn
 from gnp.acquisition import bald, info_gain
 from gnp.inference.amortized import AmortizedBelief
 from gnp.inference.belief import AmortizedModel, Belief, Likelihood
+from gnp.inference.models import GNPModel, ObservationLikelihood
 from gnp.inference.particle_filter import ParticleFilter
+from gnp.models.config import ModelConfig
+from gnp.models.gnp import GNP
 
 
 class BenchObject(NamedTuple):
@@ -108,80 +111,39 @@ def run(
     return result
 
 
-class RandomGNP(nn.Module):
-    """A randomly initialised GNP of the real sizes (decoder 128-128-1, latent 5), for timing.
-
-    The latent weights and output gain are scaled up so that, as in a trained model, p(stable)
-    depends on z (by about ±0.25 over the prior box) and particle weights degenerate with data.
-    """
-
-    def __init__(self, dx: int = 45, width: int = 128, latent: int = 5):
-        super().__init__()
-        self.latent_dim = latent
-        self.encoder = nn.Sequential(
-            nn.Linear(dx + 1, width), nn.ReLU(), nn.Linear(width, width), nn.ReLU(),
-            nn.Linear(width, width),
-        )
-        self.head_net = nn.Sequential(
-            nn.Linear(width, width), nn.ReLU(), nn.Linear(width, 2 * latent)
-        )
-        self.grasp = nn.Linear(dx, width)
-        self.latent = nn.Linear(latent, width, bias=False)
-        self.decoder = nn.Sequential(
-            nn.ReLU(), nn.Linear(width, width), nn.ReLU(), nn.Linear(width, 1)
-        )
-        with torch.no_grad():
-            nn.init.normal_(self.latent.weight)
-            self.decoder[-1].weight.mul_(10)
-
-    def point_features(self, x: Tensor, labels: Tensor) -> Tensor:
-        return self.encoder(torch.cat([x, labels.unsqueeze(-1)], -1))
-
-    def pool(self, features: Tensor) -> Tensor:
-        return features.max(-2).values
-
-    def extend(self, pooled: Tensor, new_features: Tensor) -> Tensor:
-        return torch.maximum(pooled.unsqueeze(-2), new_features)
-
-    def head(self, pooled: Tensor) -> tuple[Tensor, Tensor]:
-        mu, s = self.head_net(pooled).chunk(2, -1)
-        return mu, 1e-4 + nn.functional.softplus(s)
-
-    def prior(self, batch_shape: tuple[int, ...]) -> tuple[Tensor, Tensor]:
-        return torch.zeros(*batch_shape, self.latent_dim), torch.ones(*batch_shape, self.latent_dim)
-
-    def grasp_features(self, x: Tensor) -> Tensor:
-        return self.grasp(x)
-
-    def logits(self, h: Tensor, z: Tensor) -> Tensor:
-        return self.decoder(h.unsqueeze(-3) + self.latent(z).unsqueeze(-2)).squeeze(-1)
-
-
 def random_problem(
     n_objects: int = 2, n_grasps: int = 200, seed: int = 0
-) -> tuple[RandomGNP, Likelihood, list[BenchObject]]:
-    """A random model, its decoder as the PF likelihood on the box [-1, 1]⁵ (on precomputed
-    decoder features), and objects with random grasp embeddings labelled by the decoder at a
-    random point of the box; the output bias makes the median p(stable) 0.5."""
+) -> tuple[GNPModel, Likelihood, list[BenchObject]]:
+    """A randomly initialised GNP of the default sizes (`ModelConfig()`), its decoder as the PF
+    likelihood on the box [-1, 1]^d (on precomputed decoder features), and objects with random
+    grasp embeddings labelled by the decoder at a random point of the box.
+
+    The latent weights and output gain are scaled up so that, as in a trained model, p(stable)
+    depends on z and particle weights degenerate with data; the output bias makes the median
+    p(stable) 0.5.
+    """
     with torch.random.fork_rng(), torch.no_grad():
         torch.manual_seed(seed)
-        model = RandomGNP().eval()
+        gnp = GNP(ModelConfig()).eval()
+        decoder = gnp.decoder
+        nn.init.normal_(decoder.latent_layer.weight)
+        decoder.rest[-1].weight.mul_(10)
 
         def box(n: int) -> Tensor:
-            return torch.rand(n, model.latent_dim) * 2 - 1
+            return torch.rand(n, decoder.latent_dim) * 2 - 1
 
-        xs = [torch.randn(n_grasps, model.grasp.in_features) for _ in range(n_objects)]
-        model.decoder[-1].bias -= model.logits(model.grasp_features(xs[0]), box(1000)).median()
+        xs = [torch.randn(n_grasps, gnp.embedder.embedding_dim) for _ in range(n_objects)]
+        decoder.rest[-1].bias -= gnp.logits(xs[0], box(1000)).median()
 
         @torch.no_grad()
         def likelihood(params: Tensor, h: Tensor) -> Tensor:
-            return model.logits(h, params).sigmoid()
+            return decoder.logits(h, params).sigmoid()
 
         objects = []
         for x in xs:
-            h = model.grasp_features(x)
+            h = decoder.grasp_features(x)
             objects.append(BenchObject(x, h, torch.bernoulli(likelihood(box(1), h)[0])))
-    return model, likelihood, objects
+    return GNPModel(gnp), likelihood, objects
 
 
 def run_on_dataset(dataset_root: str, bundle: str, family: str | None = None, n_objects: int = 100,
@@ -193,7 +155,6 @@ def run_on_dataset(dataset_root: str, bundle: str, family: str | None = None, n_
     the full mass and friction ranges.
     """
     from gnp.evaluation.runner import prepare
-    from gnp.inference.models import GNPModel, ObservationLikelihood
     if str(bundle).startswith("models:/"):  # a registered GNP and its observation model
         from gnp.models.registry import load_pair
 

@@ -16,7 +16,8 @@ from collections.abc import Callable
 import torch
 from torch import Tensor
 
-from gnp.models.config import DYNAMICS_DIM, GRASP_DIM, ModelConfig, TrainConfig
+from gnp.models.config import ModelConfig, TrainConfig
+from gnp.models.datamodule import random_batch
 from gnp.models.gnp import GNP
 from gnp.models.loss import gnp_loss
 
@@ -45,22 +46,8 @@ def _timed(fn: Callable[[], object], repeats: int, device: torch.device) -> dict
 
 def _batch(objects: int, context: int, targets: int, points: int, local_points: int,
            device: torch.device, g: torch.Generator) -> dict[str, Tensor]:
-    def rand(*shape: int) -> Tensor:
-        return torch.randn(*shape, generator=g).to(device)
-
-    def labels(n: int) -> Tensor:
-        return torch.randint(0, 2, (objects, n), generator=g).float().to(device)
-
-    return {
-        "object_cloud": rand(objects, points, 3),
-        "context_grasps": rand(objects, context, GRASP_DIM),
-        "context_local": rand(objects, context, local_points, 3),
-        "context_labels": labels(context),
-        "target_grasps": rand(objects, targets, GRASP_DIM),
-        "target_local": rand(objects, targets, local_points, 3),
-        "target_labels": labels(targets),
-        "dynamics": rand(objects, DYNAMICS_DIM).clamp(-1, 1),
-    }
+    batch = random_batch(objects, context, targets, points, local_points, g)
+    return {k: v.to(device) for k, v in batch.items()}
 
 
 def _bench_device(device: torch.device, config: ModelConfig, objects: int, context: int,
@@ -84,14 +71,12 @@ def _bench_device(device: torch.device, config: ModelConfig, objects: int, conte
     one = _batch(1, context, candidates, points, local_points, device, g)
     z = torch.randn(samples, config.latent_dim, generator=g).to(device)
     with torch.no_grad():
-        obj = model.embedder.embed_object(one["object_cloud"][0])
         h = model.decoder.grasp_features(
-            model.embedder.embed_grasps(obj, one["target_grasps"][0], one["target_local"][0]))
+            model.embed(one["object_cloud"], one["target_grasps"], one["target_local"])[0])
 
         def encode() -> None:
-            o = model.embedder.embed_object(one["object_cloud"][0])
-            emb = model.embedder.embed_grasps(o, one["context_grasps"][0], one["context_local"][0])
-            model.posterior(emb, one["context_labels"][0])
+            emb = model.embed(one["object_cloud"], one["context_grasps"], one["context_local"])
+            model.posterior(emb[0], one["context_labels"][0])
 
         encoder = _timed(encode, repeats, device)
         decoder = _timed(lambda: model.decoder.logits(h, z), repeats, device)

@@ -7,7 +7,8 @@ is revealed. Every step records the belief-update wall and CPU time; after the s
 - `ap`: average precision of p(stable) (None when no evaluation grasp is stable);
 - `success_f20/15/10`: label of the most feasible evaluation grasp under that force limit (Eq. 3);
 - `minforce_success_{mc,ml}`, `minforce_regret_{mc,ml}`: the min-force task (Eq. 4) with the
-  Monte Carlo and the Most Likely planner; regret only for successful choices.
+  Monte Carlo and the Most Likely planner; regret only for successful choices. Its reward and
+  regret scale come from the force range the grasps were drawn from (`grasps.force`).
 """
 
 from __future__ import annotations
@@ -23,10 +24,9 @@ from torch import Tensor
 from gnp.acquisition import choose
 from gnp.inference.belief import Belief
 from gnp.planning.feasible import most_feasible_given
-from gnp.planning.reward import min_force, normalised_regret
+from gnp.planning.reward import PLANNERS, min_force, normalised_regret
 
 FORCE_LIMITS = (20.0, 15.0, 10.0)
-PLANNERS = ("mc", "ml")
 
 
 @dataclass(frozen=True)
@@ -42,8 +42,10 @@ class ObjectGrasps:
     pool_forces: np.ndarray
 
 
-def score_belief(belief: Belief, obj: ObjectGrasps, mc_samples: int = 128) -> dict[str, float | None]:
-    """Classifier and planning metrics of a belief on the object's evaluation grasps."""
+def score_belief(belief: Belief, obj: ObjectGrasps, force_range: tuple[float, float],
+                 mc_samples: int = 128) -> dict[str, float | None]:
+    """Classifier and planning metrics of a belief on the object's evaluation grasps, whose
+    forces lie in `force_range` (N)."""
     labels, forces = obj.eval_labels, obj.eval_forces
     p = belief.predict(obj.eval_inputs).double().numpy()
     out: dict[str, float | None] = {
@@ -53,16 +55,17 @@ def score_belief(belief: Belief, obj: ObjectGrasps, mc_samples: int = 128) -> di
         chosen = most_feasible_given(torch.from_numpy(p), forces_t, limit)
         out[f"success_f{int(limit)}"] = None if chosen is None else float(labels[chosen])
     for planner in PLANNERS:
-        chosen = min_force(belief, obj.eval_inputs, forces_t, planner=planner, n_samples=mc_samples)
+        chosen = min_force(belief, obj.eval_inputs, forces_t, force_range, planner, mc_samples)
         ok = bool(labels[chosen])
         out[f"minforce_success_{planner}"] = float(ok)
         out[f"minforce_regret_{planner}"] = (
-            normalised_regret(forces_t, torch.as_tensor(labels), chosen) if ok else None)
+            normalised_regret(forces_t, torch.as_tensor(labels), chosen, force_range) if ok else None)
     return out
 
 
 def adapt(belief: Belief, obj: ObjectGrasps, strategy: str, n_steps: int, steps: set[int],
-          pool_size: int, seed: int, replay: list[int] | None = None) -> tuple[list[dict], list[int]]:
+          pool_size: int, seed: int, force_range: tuple[float, float],
+          replay: list[int] | None = None) -> tuple[list[dict], list[int]]:
     """Run the adaptation loop; returns per-step records and the candidate indices acquired.
 
     With `replay`, the belief is given exactly those candidates in that order (the paper's PF
@@ -76,7 +79,7 @@ def adapt(belief: Belief, obj: ObjectGrasps, strategy: str, n_steps: int, steps:
     unused = np.arange(len(obj.pool_labels))
     if 0 in steps:
         records.append({"step": 0, "update_wall_s": None, "update_cpu_s": None, "scored": True}
-                       | score_belief(belief, obj))
+                       | score_belief(belief, obj, force_range))
     for step in range(1, n_steps + 1):
         if replay is not None:
             index = replay[step - 1]
@@ -92,5 +95,5 @@ def adapt(belief: Belief, obj: ObjectGrasps, strategy: str, n_steps: int, steps:
         belief.update(obj.pool_inputs[index : index + 1], label)
         wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
         record = {"step": step, "update_wall_s": wall, "update_cpu_s": cpu, "scored": step in steps}
-        records.append(record | (score_belief(belief, obj) if step in steps else {}))
+        records.append(record | (score_belief(belief, obj, force_range) if step in steps else {}))
     return records, acquired

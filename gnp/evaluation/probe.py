@@ -47,7 +47,7 @@ def _embed(model: GNP, data: GraspDataset, n_grasps: int) -> tuple[torch.Tensor,
         cloud = torch.stack([it["object_cloud"] for it in items])
         grasps = torch.stack([it["grasps"][:n_grasps] for it in items])
         local = torch.stack([it["local"][:n_grasps] for it in items])
-        embeddings.append(model.embedder.embed_grasps(model.embedder.embed_object(cloud), grasps, local))
+        embeddings.append(model.embed(cloud, grasps, local))
         labels.append(torch.stack([it["labels"][:n_grasps] for it in items]))
     return torch.cat(embeddings), torch.cat(labels)
 
@@ -91,14 +91,13 @@ def latent_probe(model: GNP, train: GraspDataset, test: GraspDataset,
     other = _siblings(test)
     theta_train, theta_test = train.dynamics, test.dynamics
     out: dict[str, float] = {}
-    with torch.inference_mode():
-        h = model.decoder.grasp_features(emb_test[:, first_target:])
+    targets = emb_test[:, first_target:]
     for k in usable:
         with torch.inference_mode():
             z_train = model.posterior(emb_train[:, :k], y_train[:, :k])[0].numpy()
             z = model.posterior(emb_test[:, :k], y_test[:, :k])[0]
-            own = model.decoder.logits(h, z.unsqueeze(1)).squeeze(1).sigmoid().numpy()
-            swapped = model.decoder.logits(h, z[other].unsqueeze(1)).squeeze(1).sigmoid().numpy()
+            own = model.logits(targets, z.unsqueeze(1)).squeeze(1).sigmoid().numpy()
+            swapped = model.logits(targets, z[other].unsqueeze(1)).squeeze(1).sigmoid().numpy()
         z_test = z.numpy()
         design = np.column_stack([z_train, np.ones(len(z_train))])
         weights, *_ = np.linalg.lstsq(design, theta_train, rcond=None)

@@ -1,10 +1,10 @@
-"""Evaluate one method (a sweep point) on a dataset's test objects, and aggregate per step.
+"""Evaluate one sweep point on a dataset's test objects, and aggregate per step.
 
-A method is GNP or particle filter (with its particle count and SIS/IBIS), an acquisition
-strategy, and for the PF whether it replays the GNP's acquired grasps (as in the paper) or
-chooses its own. Grasps are embedded once per object: the GNP belief takes grasp embeddings,
-the PF takes the observation model's decoder features, and both see the same objects, the same
-evaluation grasps and — through per-object seeds — the same candidate pools.
+A point is a belief — the GNP, or a particle filter with its particle count and algorithm (SIS,
+IBIS) — and an acquisition strategy, and for the PF whether it replays the GNP's acquired grasps
+(as in the paper) or chooses its own. Grasps are embedded once per object: the GNP belief takes
+grasp embeddings, the PF takes the observation model's decoder features, and both see the same
+objects, the same evaluation grasps and — through per-object seeds — the same candidate pools.
 """
 
 from __future__ import annotations
@@ -15,38 +15,47 @@ import numpy as np
 import pandas as pd
 import torch
 
+from gnp.acquisition import STRATEGIES
 from gnp.data.dataset import GraspDataset
-from gnp.evaluation.adaptation import PLANNERS, ObjectGrasps, adapt
+from gnp.evaluation.adaptation import ObjectGrasps, adapt
+from gnp.evaluation.names import STEP_METRICS
 from gnp.inference.amortized import AmortizedBelief
 from gnp.inference.models import GNPModel, ObservationLikelihood
 from gnp.inference.particle_filter import ParticleFilter
 from gnp.models.gnp import GNP, ObservationModel
+from gnp.planning import PLANNERS
+
+BELIEFS = ("gnp", "pf")
+"""The two kinds of belief a point evaluates: the GNP's amortized posterior, a particle filter."""
 
 
 @dataclass(frozen=True)
-class Method:
-    """One evaluated configuration (docs/design.md §9 params: method, strategy, n_particles)."""
+class Point:
+    """One sweep point: a belief (`BELIEFS`), its acquisition strategy and, for a particle
+    filter, its particle count, algorithm (sis, ibis) and whether it replays the GNP's grasps."""
 
-    method: str
+    belief: str
     strategy: str
     n_particles: int = 0
-    pf_method: str = "ibis"
+    pf_algorithm: str = "ibis"
     replay: bool = False
 
     def __post_init__(self) -> None:
-        if self.method not in ("gnp", "pf"):
-            raise ValueError(f"method must be 'gnp' or 'pf', got {self.method!r}")
-        if self.strategy not in ("random", "ig"):
-            raise ValueError(f"strategy must be 'random' or 'ig', got {self.strategy!r}")
-        if self.method == "pf" and self.n_particles < 1:
+        if self.belief not in BELIEFS:
+            raise ValueError(f"belief must be one of {BELIEFS}, got {self.belief!r}")
+        if self.strategy not in STRATEGIES:
+            raise ValueError(f"strategy must be one of {STRATEGIES}, got {self.strategy!r}")
+        if self.belief == "pf" and self.n_particles < 1:
             raise ValueError("a particle filter needs n_particles >= 1")
 
     @property
     def key(self) -> str:
-        if self.method == "gnp":
+        """`gnp-STRATEGY` or `pf-ALGORITHM-N-SOURCE` (docs/design.md §9): the name of the point's
+        files in the sweep folder and of its `evaluate` runs, so what a resumed sweep reuses."""
+        if self.belief == "gnp":
             return f"gnp-{self.strategy}"
         source = "replay" if self.replay else self.strategy
-        return f"pf-{self.pf_method}-{self.n_particles}-{source}"
+        return f"pf-{self.pf_algorithm}-{self.n_particles}-{source}"
 
 
 @dataclass(frozen=True)
@@ -91,33 +100,35 @@ def prepare(root, gnp: GNP, observation: ObservationModel, max_objects: int | No
     return TestSet(ids, out_gnp, out_pf, boxes, dynamics)
 
 
-def run(method: Method, tests: TestSet, gnp: GNP, observation: ObservationModel, steps: set[int],
-        n_steps: int, pool_size: int, seed: int,
+def run(point: Point, tests: TestSet, gnp: GNP, observation: ObservationModel, steps: set[int],
+        n_steps: int, pool_size: int, seed: int, force_range: tuple[float, float],
         replays: dict[str, list[int]] | None = None) -> tuple[pd.DataFrame, dict[str, list[int]]]:
-    """Per-object, per-step records of one method, and the grasps each object acquired."""
+    """Per-object, per-step records of one point, and the grasps each object acquired;
+    `force_range` is the dataset's `grasps.force`, the min-force task's reward range."""
     rows, acquired = [], {}
     likelihood = ObservationLikelihood(observation)
     model = GNPModel(gnp)
     for i, object_id in enumerate(tests.object_ids):
         object_seed = int(np.random.SeedSequence([seed, i]).generate_state(1)[0])
-        if method.method == "gnp":
+        if point.belief == "gnp":
             belief = AmortizedBelief(model, seed=object_seed)
             obj = tests.gnp[i]
         else:
             low, high = tests.prior_boxes[i]
-            belief = ParticleFilter(likelihood, low, high, method.n_particles, method.pf_method,
+            belief = ParticleFilter(likelihood, low, high, point.n_particles, point.pf_algorithm,
                                     seed=object_seed)
             obj = tests.pf[i]
-        replay = replays[object_id] if method.replay and replays is not None else None
-        records, acquired[object_id] = adapt(belief, obj, method.strategy, n_steps, steps,
-                                             pool_size, object_seed, replay)
+        replay = replays[object_id] if point.replay and replays is not None else None
+        records, acquired[object_id] = adapt(belief, obj, point.strategy, n_steps, steps,
+                                             pool_size, object_seed, force_range, replay)
         rows.extend({"object_id": object_id} | r for r in records)
     return pd.DataFrame(rows), acquired
 
 
 def aggregate(per_object: pd.DataFrame, planner: str) -> pd.DataFrame:
-    """Step metrics (docs/design.md §9) of one planner: AP quartiles, success rates, min-force
-    success and regret."""
+    """`STEP_METRICS` of one planner per step, over the objects scored at that step: the median
+    and quartiles of AP (objects without a stable evaluation grasp have none and are left out),
+    the means of the success rates and of the min-force success and regret."""
     if planner not in PLANNERS:
         raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
     g = per_object[per_object["scored"]].groupby("step")
@@ -129,4 +140,4 @@ def aggregate(per_object: pd.DataFrame, planner: str) -> pd.DataFrame:
         "minforce_success": g[f"minforce_success_{planner}"].mean(),
         "minforce_regret": g[f"minforce_regret_{planner}"].mean(),
     })
-    return out.reset_index()
+    return out[list(STEP_METRICS)].reset_index()

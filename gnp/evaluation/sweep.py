@@ -1,36 +1,67 @@
-"""The sweep: which points exist, where finished points live, and the tables figures need.
+"""The sweep: which points exist, its identity, where finished points live, and its tables.
 
-A point is a `Method`; its per-object records are saved as `points/<key>.parquet` (atomic), so
-an interrupted sweep reruns only the points that are missing. PF points that replay the GNP's
-grasps wait for the GNP IG point of the same family.
+A point is a `Point`; its per-object records are saved as `points/<family>--<key>.parquet`
+(atomic), so an interrupted sweep reruns only the points that are missing. PF points that replay
+the GNP's grasps wait for the GNP IG point of the same family.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pandas as pd
 
 from gnp.atomic import open_atomic
 from gnp.config import Config
-from gnp.evaluation.runner import Method, aggregate
+from gnp.evaluation.names import STEP_METRICS
+from gnp.evaluation.runner import Point, aggregate
 
-REPLAY_SOURCE = Method("gnp", "ig")
+if TYPE_CHECKING:
+    from gnp.models.registry import FamilyModels
+
+REPLAY_SOURCE = Point("gnp", "ig")
+DONE_FILE = "sweep.json"
+"""Written when a sweep has finished: a rerun returns it and does nothing else."""
+PARENT_FILE = "parent_run_id"
+"""The id of the sweep's MLflow parent run."""
+DEMO_FILE = "fig10_demo.csv"
 
 
-def points(cfg: Config) -> list[Method]:
-    """GNP points for each strategy, then PF points for each method, particle count and source."""
+def points(cfg: Config) -> list[Point]:
+    """GNP points for each strategy, then PF points for each algorithm, particle count and source."""
     ev = cfg.evaluation
-    out = [Method("gnp", s) for s in ev.strategies]
+    out = [Point("gnp", s) for s in ev.strategies]
     if "replay" in ev.pf_sources and REPLAY_SOURCE not in out:
         out.append(REPLAY_SOURCE)
-    for pf_method in ev.pf_methods:
+    for pf_algorithm in ev.pf_algorithms:
         for n in ev.particle_counts:
             for source in ev.pf_sources:
                 replay = source == "replay"
-                out.append(Method("pf", "ig" if replay else source, n, pf_method, replay))
+                out.append(Point("pf", "ig" if replay else source, n, pf_algorithm, replay))
     return out
+
+
+def sweep_id(cfg: Config, models: dict[str, FamilyModels]) -> str:
+    """Identity of a sweep: the config and the exact model weights of every family (as the
+    bundle files' digests where every family has one, so that older sweeps keep their IDs)."""
+    legacy = all(m.bundle_sha256 for m in models.values())
+    weights = ",".join(f"{fam}={m.bundle_sha256 if legacy else m.digest}" for fam, m in sorted(models.items()))
+    return hashlib.sha256(f"{cfg.hash()}:{weights}".encode()).hexdigest()[:16]
+
+
+def sweep_params(cfg: Config) -> dict[str, str]:
+    """The params of a sweep's parent run: what the evaluation of every point shares."""
+    ev = cfg.evaluation
+    return {"seed": str(cfg.seed), "n_steps": str(ev.n_steps), "steps": ",".join(map(str, ev.steps)),
+            "max_objects": str(ev.max_objects), "pool_size": str(ev.pool_size)}
+
+
+def references_name(family: str) -> str:
+    """The sweep folder's table of one family's per-object reference APs."""
+    return f"references-{family}.csv"
 
 
 class SweepStore:
@@ -40,39 +71,39 @@ class SweepStore:
         self.root = Path(root)
         (self.root / "points").mkdir(parents=True, exist_ok=True)
 
-    def _path(self, family: str, method: Method, suffix: str) -> Path:
-        return self.root / "points" / f"{family}--{method.key}{suffix}"
+    def _path(self, family: str, point: Point, suffix: str) -> Path:
+        return self.root / "points" / f"{family}--{point.key}{suffix}"
 
-    def done(self, family: str, method: Method) -> bool:
-        return self._path(family, method, ".parquet").is_file() and \
-            self._path(family, method, ".acquired.json").is_file()
+    def done(self, family: str, point: Point) -> bool:
+        return self._path(family, point, ".parquet").is_file() and \
+            self._path(family, point, ".acquired.json").is_file()
 
-    def save(self, family: str, method: Method, records: pd.DataFrame, acquired: dict) -> None:
+    def save(self, family: str, point: Point, records: pd.DataFrame, acquired: dict) -> None:
         """Write the acquired grasps, then the records: records present means the point is done."""
         for suffix, write in ((".acquired.json", lambda f: json.dump(acquired, f)),
                               (".parquet", lambda f: records.to_parquet(f, index=False))):
-            with open_atomic(self._path(family, method, suffix), "wb" if suffix == ".parquet" else "w") as f:
+            with open_atomic(self._path(family, point, suffix), "wb" if suffix == ".parquet" else "w") as f:
                 write(f)
 
-    def load(self, family: str, method: Method) -> tuple[pd.DataFrame, dict]:
-        records = pd.read_parquet(self._path(family, method, ".parquet"))
-        acquired = json.loads(self._path(family, method, ".acquired.json").read_text())
+    def load(self, family: str, point: Point) -> tuple[pd.DataFrame, dict]:
+        records = pd.read_parquet(self._path(family, point, ".parquet"))
+        acquired = json.loads(self._path(family, point, ".acquired.json").read_text())
         return records, acquired
 
-    def save_times(self, family: str, method: Method, start: float, end: float) -> None:
+    def save_times(self, family: str, point: Point, start: float, end: float) -> None:
         """When the point's evaluation ran (Unix seconds): its evaluate runs' start and end."""
-        with open_atomic(self._path(family, method, ".times.json")) as f:
+        with open_atomic(self._path(family, point, ".times.json")) as f:
             json.dump({"start": start, "end": end}, f)
 
-    def times(self, family: str, method: Method) -> tuple[float, float] | None:
-        path = self._path(family, method, ".times.json")
+    def times(self, family: str, point: Point) -> tuple[float, float] | None:
+        path = self._path(family, point, ".times.json")
         if not path.is_file():
             return None
         t = json.loads(path.read_text())
         return t["start"], t["end"]
 
-    def path(self, family: str, method: Method) -> Path:
-        return self._path(family, method, ".parquet")
+    def path(self, family: str, point: Point) -> Path:
+        return self._path(family, point, ".parquet")
 
     def write_table(self, name: str, table: pd.DataFrame) -> Path:
         """A table of the whole sweep (`step_metrics.csv`, ...) as CSV in its folder, atomically."""
@@ -81,35 +112,50 @@ class SweepStore:
             table.to_csv(f, index=False)
         return final
 
-
-def point_params(family: str, method: Method, planner: str) -> dict[str, str]:
-    """docs/design.md §9 params of an evaluation run."""
-    return {"method": method.method, "strategy": method.strategy,
-            "n_particles": str(method.n_particles), "pf_method": method.pf_method if method.method == "pf" else "",
-            "replay": str(method.replay), "planner": planner, "family": family, "point": method.key}
+    def read_table(self, name: str) -> pd.DataFrame | None:
+        """A table `write_table` wrote, or None when it is not there (yet)."""
+        path = self.root / name
+        return pd.read_csv(path) if path.is_file() else None
 
 
-def metrics_table(results: dict[tuple[str, Method], pd.DataFrame], planners: tuple[str, ...]) -> pd.DataFrame:
-    """Step metrics of every (family, point, planner), with the point's params as columns."""
+def metrics_table(results: dict[tuple[str, Point], pd.DataFrame], planners: tuple[str, ...]) -> pd.DataFrame:
+    """Step metrics of every (family, point, planner), with the point's params as columns (under
+    the current and the old names, `gnp.evaluation.names.RENAMED`)."""
     frames = []
-    for (family, method), records in results.items():
+    for (family, point), records in results.items():
         for planner in planners:
             m = aggregate(records, planner)
-            m["family"], m["key"], m["planner"] = family, method.key, planner
-            m["method"], m["strategy"], m["n_particles"] = method.method, method.strategy, method.n_particles
-            m["pf_method"], m["replay"] = method.pf_method, method.replay
+            m["family"], m["key"], m["planner"] = family, point.key, planner
+            m["method"], m["strategy"], m["n_particles"] = point.belief, point.strategy, point.n_particles
+            m["pf_method"], m["replay"] = point.pf_algorithm, point.replay
+            m["belief"], m["pf_algorithm"] = point.belief, point.pf_algorithm
             frames.append(m)
     return pd.concat(frames, ignore_index=True)
 
 
-def timing_table(results: dict[tuple[str, Method], pd.DataFrame]) -> pd.DataFrame:
+def run_metrics(metrics: pd.DataFrame, family: str, key: str, planner: str) -> list[tuple[str, float, int]]:
+    """(metric, value, step) of one `evaluate` run from `metrics_table`, undefined values left out."""
+    rows = metrics[(metrics["family"] == family) & (metrics["key"] == key)
+                   & (metrics["planner"] == planner)]
+    return [(m, float(r[m]), int(r["step"])) for _, r in rows.iterrows() for m in STEP_METRICS
+            if pd.notna(r[m])]
+
+
+def timing_table(results: dict[tuple[str, Point], pd.DataFrame]) -> pd.DataFrame:
     """Mean ± std of one belief update (wall and CPU) per point, over every update made."""
     rows = []
-    for (family, method), records in results.items():
+    for (family, point), records in results.items():
         r = records.dropna(subset=["update_wall_s"])
-        rows.append({"family": family, "key": method.key, "method": method.method,
-                     "n_particles": method.n_particles, "pf_method": method.pf_method,
+        rows.append({"family": family, "key": point.key, "method": point.belief,
+                     "n_particles": point.n_particles, "pf_method": point.pf_algorithm,
                      "updates": len(r),
                      "update_wall_mean": r["update_wall_s"].mean(), "update_wall_std": r["update_wall_s"].std(),
-                     "update_cpu_mean": r["update_cpu_s"].mean(), "update_cpu_std": r["update_cpu_s"].std()})
+                     "update_cpu_mean": r["update_cpu_s"].mean(), "update_cpu_std": r["update_cpu_s"].std(),
+                     "belief": point.belief, "pf_algorithm": point.pf_algorithm})
     return pd.DataFrame(rows)
+
+
+def figure_note(results: dict[tuple[str, Point], pd.DataFrame], steps: tuple[int, ...]) -> str:
+    """What the sweep's figures average over, for their subtitles."""
+    objects = next(iter(results.values()))["object_id"].nunique()
+    return f"{objects} test objects per family; scored at steps {','.join(map(str, steps))}"

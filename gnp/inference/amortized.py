@@ -80,7 +80,7 @@ class AmortizedBelief(Belief):
     @torch.inference_mode()
     def probabilities(self, params: Tensor, grasps: Tensor) -> Tensor:
         self.validate(grasps)
-        return self.model.logits(self.model.grasp_features(grasps), params).sigmoid()
+        return self.model.logits(grasps, params).sigmoid()
 
     def predict(
         self, grasps: Tensor, method: str | None = None, n_samples: int | None = None

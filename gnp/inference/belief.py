@@ -35,11 +35,8 @@ class AmortizedModel(Protocol):
     def prior(self, batch_shape: tuple[int, ...]) -> tuple[Tensor, Tensor]:
         """`(mu, sigma)` `[*batch_shape, d]` of q(z | ∅) = N(0, I)."""
 
-    def grasp_features(self, x: Tensor) -> Tensor:
-        """`[..., n, Dx]` -> the decoder first layer's grasp part `[..., n, H]`."""
-
-    def logits(self, h: Tensor, z: Tensor) -> Tensor:
-        """`h [..., n, H]`, `z [..., S, d]` -> logit of p(stable) `[..., S, n]`."""
+    def logits(self, x: Tensor, z: Tensor) -> Tensor:
+        """`x [..., n, Dx]`, `z [..., S, d]` -> logit of p(stable) `[..., S, n]`."""
 
 
 class Likelihood(Protocol):

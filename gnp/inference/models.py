@@ -1,8 +1,8 @@
 """Trained networks seen through the belief protocols of `gnp.inference.belief`.
 
-`GNPModel` exposes a trained GNP as an `AmortizedModel` whose grasp inputs are the embedder's
-per-grasp embeddings; `ObservationLikelihood` exposes the particle-filter observation model as a
-`Likelihood` whose grasp inputs are the decoder's precomputed grasp features (embed once, then
+`GNPModel` exposes a trained GNP as an `AmortizedModel` whose grasp inputs are its grasp
+embeddings (`GNP.embed`); `ObservationLikelihood` exposes the particle-filter observation model as
+a `Likelihood` whose grasp inputs are the decoder's precomputed grasp features (embed once, then
 score any number of particles through the split first layer).
 """
 
@@ -15,11 +15,12 @@ from gnp.models.gnp import GNP, ObservationModel
 
 
 class GNPModel:
-    """`AmortizedModel` view of a `GNP` (inputs: grasp embeddings `[..., n, Eg]`)."""
+    """`AmortizedModel` view of a `GNP` (inputs: grasp embeddings `[..., n, Eg]`): its encoder's
+    stages, and its `logits`."""
 
     def __init__(self, gnp: GNP):
         self.gnp = gnp.eval()
-        self.encoder, self.decoder = gnp.encoder, gnp.decoder
+        self.encoder = gnp.encoder
 
     def point_features(self, x: Tensor, labels: Tensor) -> Tensor:
         return self.encoder.point_features(x, labels)
@@ -37,11 +38,8 @@ class GNPModel:
         d = self.encoder.latent_dim
         return torch.zeros(*batch_shape, d), torch.ones(*batch_shape, d)
 
-    def grasp_features(self, x: Tensor) -> Tensor:
-        return self.decoder.grasp_features(x)
-
-    def logits(self, h: Tensor, z: Tensor) -> Tensor:
-        return self.decoder.logits(h, z)
+    def logits(self, x: Tensor, z: Tensor) -> Tensor:
+        return self.gnp.logits(x, z)
 
 
 class ObservationLikelihood:

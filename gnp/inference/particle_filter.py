@@ -22,7 +22,7 @@ from gnp.inference.belief import Belief, Likelihood, check_grasps, check_labels
 from gnp.inference.moves import KERNELS, Box, Kernel, fit_gaussian, weighted_moments
 from gnp.inference.resampling import ess, normalise, support, systematic
 
-METHODS = ("ibis", "sis")
+PF_ALGORITHMS = ("ibis", "sis")
 PREDICT_TOLERANCE = 1e-9
 """Total weight of the particles that predictions may skip (each p is in [0, 1])."""
 
@@ -32,7 +32,8 @@ class DegenerateWeightsWarning(RuntimeWarning):
 
 
 class ParticleFilter(Belief):
-    """Weighted particles θᵢ ~ U(prior box) conditioned on labelled grasps through `likelihood`.
+    """Weighted particles θᵢ ~ U(prior box) conditioned on labelled grasps through `likelihood`,
+    by `pf_algorithm` ("sis" or "ibis").
 
     Predictions average p(stable | θᵢ) over all particles with their weights.
     """
@@ -43,15 +44,15 @@ class ParticleFilter(Belief):
         prior_low: Sequence[float] | Tensor,
         prior_high: Sequence[float] | Tensor,
         n_particles: int = 1000,
-        method: str = "ibis",
+        pf_algorithm: str = "ibis",
         seed: int = 0,
         n_moves: int = 5,
         kernel: str | Kernel = "independent",
         ess_threshold: float = 0.5,
         floor: float = 1e-12,
     ):
-        if method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        if pf_algorithm not in PF_ALGORITHMS:
+            raise ValueError(f"pf_algorithm must be one of {PF_ALGORITHMS}, got {pf_algorithm!r}")
         if n_particles < 1:
             raise ValueError(f"n_particles must be at least 1, got {n_particles}")
         low = torch.as_tensor(prior_low, dtype=torch.get_default_dtype())
@@ -65,7 +66,7 @@ class ParticleFilter(Belief):
         self.likelihood = likelihood
         self.box = Box(low, high)
         self.n_particles = n_particles
-        self.method = method
+        self.pf_algorithm = pf_algorithm
         self.seed = seed
         self.n_moves = n_moves
         self.kernel = kernel
@@ -118,7 +119,7 @@ class ParticleFilter(Belief):
         self.log_lik += ll
         self.log_weights += ll
         self.log_weights -= torch.logsumexp(self.log_weights, 0)
-        if self.method == "ibis" and self.ess() < self.ess_threshold * self.n_particles:
+        if self.pf_algorithm == "ibis" and self.ess() < self.ess_threshold * self.n_particles:
             self._resample_move()
 
     def _resample_move(self) -> None:

@@ -42,13 +42,15 @@ class TrainConfig(_Strict):
     """Weight of the auxiliary −log q(θ_true | D) per training object (`gnp.models.loss`,
     docs/design.md §5); 0 = the paper's plain ELBO, whose latent learned each object's overall
     stability but not its CoM. Needs latent_dim ≥ 5: the first five dims read as θ."""
+    dynamics_standardise: bool = True
+    """Standardise θ by the training objects' mean and std before that NLL, so that the prior
+    N(0, I) of q(z | D_0) spans the dynamics as they vary (docs/design.md §5); False = θ as
+    normalised in §4 (the CoM's spread is then about a seventh of the prior's)."""
     kl_warmup_steps: int = Field(default=0, ge=0)
     """Linear ramp of the KL weight from 0 over this many steps; 0 = off."""
     full_context: tuple[int, int] | None = None
-    """Range of the full-context size T drawn per batch (capped at the batch's); None = all.
-
-    `GraspDataModule` draws T per batch (capped so that every object keeps `targets` grasps);
-    `gnp.models.training` then gives `GNPModule` full_context=None so that T is not drawn twice."""
+    """Range of the full-context size T that `GraspDataModule` draws per batch (capped so that
+    every object keeps `targets` grasps); None = all but the targets."""
     partial_context: tuple[int, int] | None = None
     """Range of the partial-context size t drawn per batch (capped at T); None = uniform 0..T."""
     targets: int | None = Field(default=10, ge=1)
@@ -86,7 +88,7 @@ class TrainConfig(_Strict):
 RUNTIME_TRAIN_FIELDS = frozenset({"accelerator", "devices", "strategy", "num_workers", "threads"})
 """TrainConfig fields that change where and how fast training runs, not the model it gives."""
 GNP_ONLY_TRAIN_FIELDS = frozenset({"kl_weight", "kl_warmup_steps", "partial_context",
-                                   "dynamics_weight"})
+                                   "dynamics_weight", "dynamics_standardise"})
 """TrainConfig fields of the GNP's loss alone: the observation model is trained without them."""
 
 

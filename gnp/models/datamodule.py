@@ -22,7 +22,7 @@ from gnp.config import Config
 from gnp.data import store
 from gnp.data.dataset import GraspDataset
 from gnp.data.generate import read_manifest
-from gnp.models.config import TrainConfig
+from gnp.models.config import DYNAMICS_DIM, GRASP_DIM, TrainConfig
 
 Item = dict[str, Tensor]
 _GRASP_KEYS = ("grasps", "local", "labels")
@@ -73,8 +73,32 @@ def _stack(objects: Sequence[Item], context: Sequence[Item], targets: Sequence[I
     return batch
 
 
+def random_batch(objects: int, context: int, targets: int, points: int, local_points: int,
+                 generator: torch.Generator) -> Item:
+    """A batch of the `_stack` layout with random inputs (dynamics uniform in [-1, 1]), for
+    benchmarks and tests."""
+
+    def normal(*shape: int) -> Tensor:
+        return torch.randn(*shape, generator=generator)
+
+    def labels(n: int) -> Tensor:
+        return torch.randint(0, 2, (objects, n), generator=generator).float()
+
+    return {
+        "object_cloud": normal(objects, points, 3),
+        "context_grasps": normal(objects, context, GRASP_DIM),
+        "context_local": normal(objects, context, local_points, 3),
+        "context_labels": labels(context),
+        "target_grasps": normal(objects, targets, GRASP_DIM),
+        "target_local": normal(objects, targets, local_points, 3),
+        "target_labels": labels(targets),
+        "dynamics": torch.rand(objects, DYNAMICS_DIM, generator=generator) * 2 - 1,
+    }
+
+
 class ContextSplit:
-    """Collate of training batches: one T and target count per batch, a random split per object."""
+    """Collate of training batches: one T and target count per batch (the only place T is
+    drawn), a random split per object."""
 
     def __init__(self, config: TrainConfig, seed: int):
         self.config = config
@@ -142,6 +166,13 @@ class GraspDataModule(L.LightningDataModule):
         self.split = ContextSplit(config, seed)
         self.train_set: GraspDataset | None = None
         self.val_set: _Validation | None = None
+
+    def dynamics_stats(self) -> tuple[list[float], list[float]]:
+        """Mean and standard deviation of the training objects' normalised dynamics θ."""
+        if self.train_set is None:
+            raise RuntimeError("dynamics_stats: call setup() first")
+        d = self.train_set.dynamics
+        return d.mean(0).tolist(), d.std(0).tolist()
 
     def setup(self, stage: str | None = None) -> None:
         """Read the dataset (once); `DatasetError` if it lacks columns, objects or val grasps."""

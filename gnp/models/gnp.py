@@ -2,8 +2,9 @@
 
 Both are a `GraspEmbedder` plus a split-first-layer `Decoder`; the GNP conditions the decoder on a
 learned latent z ~ q(z | D) from its `Encoder`, the observation model on the normalised true
-dynamics. Methods are explicit (no `forward`) so that callers reuse each stage: embed a grasp
-once, compute its decoder features once, then score any number of latents or particles.
+dynamics. Every caller (loss, Lightning modules, metrics, export, beliefs) goes through the same
+stages, without a `forward`: `embed` an object's grasps once (independent of z), `posterior`
+(GNP) from labelled embeddings, and `logits` of any number of latents or dynamics against them.
 """
 
 from __future__ import annotations
@@ -33,18 +34,21 @@ class _GraspClassifier(nn.Module):
         self.decoder = Decoder(self.embedder.embedding_dim, latent_dim, config.decoder_widths)
 
     def embed(self, object_cloud: Tensor, grasps: Tensor, local: Tensor) -> Tensor:
-        """`object_cloud [B, P, 3]`, `grasps [B, n, 13]`, `local [B, n, L, 3]` -> `[B, n, Eg]`."""
+        """Grasp embeddings: `object_cloud [B, P, 3]`, `grasps [B, n, GRASP_DIM]`,
+        `local [B, n, L, 3]` -> `[B, n, Eg]`."""
         return self.embedder.embed_grasps(self.embedder.embed_object(object_cloud), grasps, local)
 
-    def logits(self, grasp_emb: Tensor, z: Tensor) -> Tensor:
-        """`grasp_emb [..., n, Eg]`, `z [..., S, d]` -> logits `[..., S, n]`."""
-        return self.decoder.logits(self.decoder.grasp_features(grasp_emb), z)
+    def embed_batch(self, batch: Batch) -> tuple[Tensor, Tensor]:
+        """Embeddings of a batch's context and target grasps, `[B, T, Eg]` and `[B, M, Eg]`,
+        the object cloud embedded once for both."""
+        obj = self.embedder.embed_object(batch["object_cloud"])
+        return (self.embedder.embed_grasps(obj, batch["context_grasps"], batch["context_local"]),
+                self.embedder.embed_grasps(obj, batch["target_grasps"], batch["target_local"]))
 
-    def _predict(self, batch: Batch, z: Tensor) -> Tensor:
-        emb = self.embed(batch["object_cloud"], batch["target_grasps"], batch["target_local"])
-        if z.dim() == 2:
-            return self.logits(emb, z.unsqueeze(-2)).squeeze(-2).sigmoid()
-        return self.logits(emb, z).sigmoid()
+    def logits(self, grasp_emb: Tensor, z: Tensor) -> Tensor:
+        """Stability logits of every (z, grasp) pair: `grasp_emb [..., n, Eg]`, `z [..., S, d]`
+        -> `[..., S, n]` (`Decoder.logits` on the embeddings' grasp features)."""
+        return self.decoder.logits(self.decoder.grasp_features(grasp_emb), z)
 
 
 class GNP(_GraspClassifier):
@@ -64,10 +68,6 @@ class GNP(_GraspClassifier):
         """q(z | D): `grasp_emb [..., n, Eg]`, `labels [..., n]` -> `(mu, sigma)` `[..., d]`."""
         return self.encoder.posterior(grasp_emb, labels, mask)
 
-    def predict(self, batch: Batch, z: Tensor) -> Tensor:
-        """p(stable) of the batch's targets: `z [B, d] -> [B, M]`, `[B, S, d] -> [B, S, M]`."""
-        return self._predict(batch, z)
-
 
 class ObservationModel(_GraspClassifier):
     """p(y | grasp, dynamics) for the particle filter: the GNP decoder with z = true dynamics."""
@@ -75,7 +75,3 @@ class ObservationModel(_GraspClassifier):
     def __init__(self, config: ModelConfig | None = None):
         config = config or ModelConfig()
         super().__init__(config, config.dynamics_dim)
-
-    def predict(self, batch: Batch, dynamics: Tensor | None = None) -> Tensor:
-        """p(stable) of the targets under `dynamics` `[B, 5]` or `[B, S, 5]` (default: batch's)."""
-        return self._predict(batch, batch["dynamics"] if dynamics is None else dynamics)

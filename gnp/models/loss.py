@@ -24,13 +24,15 @@ class LossTerms(NamedTuple):
 
 
 def dynamics_nll(mu: Tensor, sigma: Tensor, dynamics: Tensor) -> Tensor:
-    """−log q(θ | D) of the true normalised dynamics θ `[B, 5]` under the first 5 dims of q `[B]`."""
+    """−log q(θ | D) of the true normalised dynamics θ `[B, DYNAMICS_DIM]` under as many first
+    dims of q: `[B]`."""
     d = dynamics.shape[-1]
     return -Normal(mu[..., :d], sigma[..., :d]).log_prob(dynamics).sum(-1)
 
 
 def gnp_loss(model: GNP, batch: Batch, partial_size: int, kl_weight: float = 1.0,
-             dynamics_weight: float = 0.0) -> LossTerms:
+             dynamics_weight: float = 0.0,
+             dynamics_stats: tuple[Tensor, Tensor] | None = None) -> LossTerms:
     """Negative ELBO of Eq. 1 per target grasp: mean BCE + kl_weight · KL / M, plus
     dynamics_weight · −log q(θ | D) per object when asked.
 
@@ -42,12 +44,11 @@ def gnp_loss(model: GNP, batch: Batch, partial_size: int, kl_weight: float = 1.0
     The auxiliary term (docs/design.md §5, "dynamics supervision") is the mean over objects of the
     Gaussian NLL of each training object's true dynamics under q(z | D_T) and, for t > 0,
     q(z | D_t): it ties the first five latent dimensions to CoM, mass and friction, which the
-    ELBO alone lets the latent ignore.
+    ELBO alone lets the latent ignore. `dynamics_stats` = (mean, std) `[DYNAMICS_DIM]` standardises
+    θ first.
     """
     enc = model.encoder
-    obj = model.embedder.embed_object(batch["object_cloud"])
-    ctx = model.embedder.embed_grasps(obj, batch["context_grasps"], batch["context_local"])
-    tgt = model.embedder.embed_grasps(obj, batch["target_grasps"], batch["target_local"])
+    ctx, tgt = model.embed_batch(batch)
     f_ctx = enc.point_features(ctx, batch["context_labels"])
     f_tgt = enc.point_features(tgt, batch["target_labels"])
     pooled_t = enc.pool(f_ctx[:, :partial_size])
@@ -60,6 +61,8 @@ def gnp_loss(model: GNP, batch: Batch, partial_size: int, kl_weight: float = 1.0
     kl = kl_divergence(Normal(mu_full, sigma_full), Normal(mu_t, sigma_t)).sum(-1).mean()
     loss = bce + kl_weight * kl / logits.shape[-1]
     theta = batch["dynamics"]
+    if dynamics_stats is not None:
+        theta = (theta - dynamics_stats[0]) / dynamics_stats[1]
     if mu_full.shape[-1] < theta.shape[-1]:  # a latent too small to read as the dynamics
         return LossTerms(loss, bce, kl, torch.full_like(kl, float("nan")))
     nll = dynamics_nll(mu_full, sigma_full, theta)

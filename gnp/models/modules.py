@@ -67,16 +67,20 @@ class _Module(L.LightningModule):
 
 
 class GNPModule(_Module):
-    """Trains a `GNP` with one full-context size T and one partial size t drawn per batch."""
+    """Trains a `GNP` (Eq. 1) with one partial-context size t drawn per batch."""
 
     def __init__(
         self,
         model_config: ModelConfig | dict | None = None,
         train_config: TrainConfig | dict | None = None,
+        dynamics_stats: tuple[list[float], list[float]] | None = None,
     ):
         super().__init__(model_config, train_config)
+        self.save_hyperparameters({"dynamics_stats": dynamics_stats})
         self.model = GNP(self.model_config)
         self.val_ap_prior = BinaryAveragePrecision()
+        stats = None if dynamics_stats is None else torch.tensor(dynamics_stats)
+        self.register_buffer("dynamics_stats", stats, persistent=False)
 
     def kl_weight(self) -> float:
         """KL weight at the current step: linear warm-up from 0 when `kl_warmup_steps` > 0."""
@@ -86,22 +90,20 @@ class GNPModule(_Module):
         return cfg.kl_weight * min(1.0, (self.global_step + 1) / cfg.kl_warmup_steps)
 
     def sample_context(self, batch: Batch) -> tuple[dict[str, Tensor], int]:
-        """A random full context of size T (shuffled slice of the batch's) and a partial size t."""
-        available = batch["context_grasps"].shape[1]
-        cfg = self.train_config
-        size = available
-        if cfg.full_context is not None:
-            low, high = cfg.full_context
-            size = _randint(min(low, available), min(high, available))
-        keep = torch.randperm(available, device=batch["context_grasps"].device)[:size]
-        sliced = {**batch, **{k: batch[k][:, keep] for k in _CONTEXT_KEYS}}
-        low, high = cfg.partial_context or (0, size)
-        return sliced, _randint(min(low, size), min(high, size))
+        """The batch's context in a random order (one permutation for all its objects) and a
+        partial size t: the loss takes the first t grasps as D_t, whatever order the loader
+        gave. The full-context size T is the data module's (`ContextSplit`)."""
+        size = batch["context_grasps"].shape[1]
+        order = torch.randperm(size, device=batch["context_grasps"].device)
+        shuffled = {**batch, **{k: batch[k][:, order] for k in _CONTEXT_KEYS}}
+        low, high = self.train_config.partial_context or (0, size)
+        return shuffled, _randint(min(low, size), min(high, size))
 
     def training_step(self, batch: Batch, batch_idx: int) -> Tensor:
-        sliced, t = self.sample_context(batch)
+        shuffled, t = self.sample_context(batch)
         weight = self.kl_weight()
-        terms = gnp_loss(self.model, sliced, t, weight, self.train_config.dynamics_weight)
+        stats = None if self.dynamics_stats is None else tuple(self.dynamics_stats)
+        terms = gnp_loss(self.model, shuffled, t, weight, self.train_config.dynamics_weight, stats)
         self.log_dict(
             {
                 "train/loss": terms.loss, "train/bce": terms.bce, "train/kl": terms.kl,
@@ -112,14 +114,10 @@ class GNPModule(_Module):
         return terms.loss
 
     def validation_step(self, batch: Batch, batch_idx: int) -> None:
-        model = self.model
-        obj = model.embedder.embed_object(batch["object_cloud"])
-        ctx = model.embedder.embed_grasps(obj, batch["context_grasps"], batch["context_local"])
-        tgt = model.embedder.embed_grasps(obj, batch["target_grasps"], batch["target_local"])
-        mu, _ = model.posterior(ctx, batch["context_labels"])
-        h = model.decoder.grasp_features(tgt)
+        ctx, tgt = self.model.embed_batch(batch)
+        mu, _ = self.model.posterior(ctx, batch["context_labels"])
         z = torch.stack([mu, torch.zeros_like(mu)], dim=1)
-        logits, prior_logits = model.decoder.logits(h, z).unbind(1)
+        logits, prior_logits = self.model.logits(tgt, z).unbind(1)
         self._log_validation(logits, batch["target_labels"])
         labels = batch["target_labels"].flatten().long()
         self.val_ap_prior.update(prior_logits.sigmoid().flatten(), labels)

@@ -1,6 +1,6 @@
 """The MLflow model registry as the source of models (docs/design.md §9).
 
-Training registers each new model as a version of `gnp-FAMILY-KIND` (`gnp.models.training`),
+Training registers each new model as a version of `gnp-FAMILY-KIND` (`gnp.models.train_run`),
 tagged with its training identity (`gnp.train_key`), config hash, dataset hash, git commit and a
 digest of its weights, and points two aliases at it: `@NAME-latest`, the newest of config NAME
 (e.g. `models:/gnp-boxes-gnp@smoke-latest`), and `@champion`, set on a model's first version and
@@ -34,6 +34,12 @@ CHAMPION = "champion"
 """The alias a user moves to the version everyone should use; training sets it only once."""
 URI = re.compile(r"^models:/(?P<name>[^/@]+)(?:/(?P<version>\d+|latest)|@(?P<alias>[\w\-]+))$")
 NAME = re.compile(r"^gnp-(?P<family>.+)-(?P<kind>gnp|observation)$")
+
+
+def registered_name(family: str, kind: str) -> str:
+    """`gnp-FAMILY-KIND`: the registered model whose versions the trainings of `kind` (gnp,
+    observation) of a family are."""
+    return f"gnp-{family}-{kind}"
 
 
 def registry_store(tracking_uri: str | None = None) -> str:
@@ -159,7 +165,7 @@ def resolve(uri: str, tracking_uri: str | None = None) -> FamilyModels:
     m = NAME.match(gnp.name)
     if m is None or m["kind"] != "gnp":
         raise ConfigError(f"--model {uri!r}: expected a GNP model, registered as gnp-FAMILY-gnp")
-    obs_name = f"gnp-{m['family']}-observation"
+    obs_name = registered_name(m["family"], "observation")
     key = gnp.tags.get("gnp.train_key")
     try:
         versions = client.search_model_versions(f"name = '{obs_name}'")

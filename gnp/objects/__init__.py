@@ -12,7 +12,7 @@ import numpy as np
 from gnp.config import FamilyConfig
 from gnp.objects.boxes import make_box, sample_box
 from gnp.objects.decompose import convex_parts
-from gnp.objects.dynamics import Dynamics, sample_com, sample_dynamics
+from gnp.objects.dynamics import Dynamics, principal_frame, sample_com, sample_dynamics
 from gnp.objects.geometry import MAX_DIMENSION, Geometry, GeometryError, check_geometry
 from gnp.objects.loader import Rejection, load_mesh_dir
 from gnp.objects.procedural import SHAPE_GENERATORS, sample_shape
@@ -52,6 +52,7 @@ __all__ = [
     "load_mesh_dir",
     "make_box",
     "make_geometry",
+    "principal_frame",
     "sample_box",
     "sample_com",
     "sample_dynamics",

@@ -1,4 +1,5 @@
-"""Unobserved object dynamics (docs/design.md §1): mass, lateral friction and centre of mass."""
+"""Unobserved object dynamics (docs/design.md §1): mass, lateral friction and centre of mass, and
+the inertia they give an object (the simulator's body frame, docs/design.md §3)."""
 
 from __future__ import annotations
 
@@ -47,3 +48,20 @@ def sample_dynamics(geometry: Geometry, rng: np.random.Generator, cfg: DynamicsC
     mass = rng.uniform(*cfg.mass)
     friction = rng.uniform(*cfg.friction)
     return Dynamics(mass=mass, friction=friction, com=sample_com(geometry, rng))
+
+
+def principal_frame(geometry: Geometry, dynamics: Dynamics) -> tuple[np.ndarray, np.ndarray]:
+    """The principal frame of the object's inertia about its CoM: a rotation [3, 3] whose columns
+    are the principal axes (right-handed), and the principal moments [3], ascending.
+
+    Uniform density scaled to the object's mass, shifted from the centroid to the sampled
+    CoM (parallel-axis theorem): the CoM offset is the property the model must infer.
+    """
+    mesh = geometry.mesh
+    inertia = mesh.moment_inertia * (dynamics.mass / mesh.mass)
+    d = np.asarray(mesh.center_mass) - dynamics.com
+    inertia = inertia + dynamics.mass * (np.dot(d, d) * np.eye(3) - np.outer(d, d))
+    moments, axes = np.linalg.eigh(inertia)
+    if np.linalg.det(axes) < 0:
+        axes[:, 2] *= -1
+    return axes, np.maximum(moments, 1e-9)

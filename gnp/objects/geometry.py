@@ -47,7 +47,12 @@ class Geometry:
 
 
 def sample_surface(mesh: trimesh.Trimesh, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """n area-weighted uniform surface points [n, 3] and their face normals [n, 3]."""
+    """n area-weighted uniform surface points [n, 3] and their face normals [n, 3].
+
+    Not `trimesh.sample.sample_surface(mesh, n, seed=rng)`: it draws other numbers from the same
+    generator, so every dataset's clouds and grasps would change while the config hash that names
+    the dataset stayed the same, and old and regenerated datasets would silently differ.
+    """
     area = mesh.area_faces
     faces = rng.choice(len(area), size=n, p=area / area.sum())
     u, v = rng.random((2, n))

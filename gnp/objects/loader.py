@@ -24,7 +24,6 @@ geometry is centred on its bounding box and gets convex collision parts from `co
 from __future__ import annotations
 
 import os
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,6 +31,7 @@ import numpy as np
 import trimesh
 
 from gnp.objects.decompose import convex_parts
+from gnp.objects.files import read_mesh, read_urdf, urdf_references
 from gnp.objects.geometry import MAX_DIMENSION, Geometry, GeometryError, check_geometry
 
 FAMILY = "meshes"
@@ -50,125 +50,6 @@ class Rejection:
 
     path: Path
     reason: str
-
-
-def _as_mesh(loaded: object, name: str) -> trimesh.Trimesh:
-    """One triangle mesh from whatever trimesh loaded (scenes flattened with their transforms)."""
-    if isinstance(loaded, trimesh.Scene):
-        meshes = [g for g in loaded.dump() if isinstance(g, trimesh.Trimesh)]
-        if not meshes:
-            raise GeometryError(f"{name}: empty mesh (no triangles could be read from the file)")
-        return trimesh.util.concatenate(meshes)
-    if isinstance(loaded, trimesh.Trimesh):
-        return loaded
-    raise GeometryError(f"{name}: empty mesh (file holds {type(loaded).__name__}, not triangles)")
-
-
-def _read_mesh(path: Path, name: str) -> trimesh.Trimesh:
-    try:
-        loaded = trimesh.load(path, process=False)
-    except Exception as e:  # trimesh raises many types for malformed files; the reason is kept
-        kind = path.suffix.lstrip(".").upper()
-        raise GeometryError(f"{name}: cannot be read as {kind}: {e or type(e).__name__}") from e
-    return _as_mesh(loaded, name)
-
-
-def _floats(text: str | None, count: int, default: float) -> np.ndarray:
-    """`count` numbers from a URDF attribute ("1 2 3", or one value for all); ValueError if bad."""
-    if text is None:
-        return np.full(count, default)
-    values = np.array([float(v) for v in text.split()])
-    if values.size not in (1, count):
-        raise ValueError(f"expected {count} numbers, got {text!r}")
-    return np.broadcast_to(values, (count,)).copy()
-
-
-def _urdf_geometry(urdf: Path, name: str) -> tuple[ET.Element, ET.Element | None]:
-    """The single link's (collision, else visual) geometry element and its origin element."""
-    root = ET.parse(urdf).getroot()
-    links = root.findall("link")
-    if len(links) != 1:
-        raise GeometryError(
-            f"{name}: URDF has {len(links)} links; only single-link URDFs are supported"
-        )
-    for tag in ("collision", "visual"):
-        elements = links[0].findall(tag)
-        if len(elements) > 1:
-            raise GeometryError(
-                f"{name}: URDF link has {len(elements)} {tag} elements; expected one"
-            )
-        if elements and elements[0].find("geometry") is not None:
-            return elements[0].find("geometry"), elements[0].find("origin")
-    raise GeometryError(f"{name}: URDF link has no collision or visual geometry")
-
-
-def _urdf_mesh_path(urdf: Path, filename: str, name: str) -> Path:
-    """Resolve a URDF mesh filename: relative to the URDF, `file://`, or `package://PKG/rest`
-    (under the nearest folder above the URDF named PKG, else beside the URDF)."""
-    if filename.startswith("package://"):
-        package, _, rest = filename[len("package://"):].partition("/")
-        candidates = [folder / rest for folder in urdf.parents if folder.name == package]
-        candidates += [urdf.parent / rest, urdf.parent / package / rest]
-    else:
-        candidates = [urdf.parent / filename.removeprefix("file://")]
-    for candidate in candidates:
-        if candidate.is_file():
-            return candidate
-    raise GeometryError(f"{name}: mesh file {filename!r} referenced by the URDF not found")
-
-
-def _urdf_shape(urdf: Path, shape: ET.Element, name: str) -> trimesh.Trimesh:
-    """The mesh of one URDF geometry: a scaled mesh file, or a box / cylinder / sphere."""
-    if shape.tag == "mesh":
-        mesh = _read_mesh(_urdf_mesh_path(urdf, shape.get("filename", ""), name), name)
-        mesh.apply_scale(_floats(shape.get("scale"), 3, 1.0))
-        return mesh
-    if shape.tag == "box":
-        return trimesh.creation.box(extents=_floats(shape.get("size"), 3, 0.0))
-    if shape.tag == "cylinder":
-        radius, length = float(shape.get("radius", 0)), float(shape.get("length", 0))
-        return trimesh.creation.cylinder(radius=radius, height=length)
-    if shape.tag == "sphere":
-        return trimesh.creation.icosphere(subdivisions=3, radius=float(shape.get("radius", 0)))
-    raise GeometryError(f"{name}: unsupported URDF geometry <{shape.tag}>")
-
-
-def _read_urdf(urdf: Path, name: str) -> trimesh.Trimesh:
-    """The link's collision (or visual) shape, with its scale and origin applied."""
-    try:
-        geometry, origin = _urdf_geometry(urdf, name)
-    except ET.ParseError as e:
-        raise GeometryError(f"{name}: not valid URDF XML: {e}") from e
-    shape = next(iter(geometry), None)
-    if shape is None:
-        raise GeometryError(f"{name}: URDF geometry element is empty")
-    try:
-        mesh = _urdf_shape(urdf, shape, name)
-        if origin is not None:
-            rpy = _floats(origin.get("rpy"), 3, 0.0)  # URDF: fixed-axis roll, pitch, yaw
-            transform = trimesh.transformations.euler_matrix(*rpy, axes="sxyz")
-            transform[:3, 3] = _floats(origin.get("xyz"), 3, 0.0)
-            mesh.apply_transform(transform)
-    except GeometryError:
-        raise
-    except ValueError as e:  # malformed numbers in attributes
-        raise GeometryError(f"{name}: malformed URDF <{shape.tag}> or <origin>: {e}") from e
-    return mesh
-
-
-def _urdf_references(urdf: Path) -> set[Path]:
-    """Mesh files a URDF points to (best effort: a broken URDF is reported when it is loaded)."""
-    try:
-        root = ET.parse(urdf).getroot()
-    except (ET.ParseError, OSError):
-        return set()
-    refs = set()
-    for mesh in root.iter("mesh"):
-        try:
-            refs.add(_urdf_mesh_path(urdf, mesh.get("filename", ""), urdf.name).resolve())
-        except GeometryError:
-            continue
-    return refs
 
 
 def _centred(mesh: trimesh.Trimesh, name: str) -> trimesh.Trimesh:
@@ -211,7 +92,7 @@ def _load_mesh(path: Path, name: str) -> trimesh.Trimesh:
     """The checked, repaired and centred mesh of one file (`name`: its path in the collection)."""
     if path.stat().st_size == 0:
         raise GeometryError(f"{name}: empty file")
-    mesh = _read_urdf(path, name) if path.suffix.lower() == ".urdf" else _read_mesh(path, name)
+    mesh = read_urdf(path, name) if path.suffix.lower() == ".urdf" else read_mesh(path, name)
     mesh = _repair(_centred(mesh, name), name)
     check_geometry(mesh, name)
     mesh.apply_translation(-mesh.bounds.mean(axis=0))  # repairs may drop extreme vertices
@@ -271,7 +152,7 @@ def load_mesh_dir(path: str | Path) -> tuple[list[Geometry], list[Rejection]]:
 
     files, rejections = _walk(directory)
     urdfs = [p for p in files if p.suffix.lower() == ".urdf"]
-    referenced = set().union(*(_urdf_references(p) for p in urdfs))
+    referenced = set().union(*(urdf_references(p) for p in urdfs))
     geometries: list[Geometry] = []
     ids: dict[str, str] = {}
     shapes: dict[tuple[float, ...], str] = {}

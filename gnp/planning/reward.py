@@ -1,7 +1,8 @@
 """The minimum-force task (paper Eq. 4, docs/design.md §7): grasp stably with as little force
 as possible.
 
-R(a) = F_max − F if the grasp is stable, else −F_max (F_max = 20 N). The planner picks
+R(a) = F_max − F if the grasp is stable, else −F_max, with [F_min, F_max] the config's force range
+(`grasps.force`, 5–20 N by default), which callers pass in. The planner picks
 argmax E[R] = p (F_max − F) − (1 − p) F_max, with p(stable) from the posterior either averaged
 over samples ("mc", Monte Carlo) or taken at the posterior mean ("ml", Most Likely).
 """
@@ -14,19 +15,17 @@ from torch import Tensor
 from gnp.inference.belief import Belief, check_grasps
 from gnp.planning.feasible import check_forces
 
-F_MAX = 20.0
-REGRET_SCALE = 15.0
-"""Largest possible reward gap between stable grasps: forces lie in [5, 20] N."""
 PLANNERS = ("mc", "ml")
+"""The planners of the min-force task: Monte Carlo and Most Likely."""
 
 
-def reward(forces: Tensor, stable: Tensor, f_max: float = F_MAX) -> Tensor:
+def reward(forces: Tensor, stable: Tensor, f_max: float) -> Tensor:
     """Realised reward of grasps with `forces` and outcomes `stable` (float64)."""
     forces = torch.as_tensor(forces, dtype=torch.float64)
     return torch.where(torch.as_tensor(stable).bool(), f_max - forces, -f_max)
 
 
-def expected_reward(p: Tensor, forces: Tensor, f_max: float = F_MAX) -> Tensor:
+def expected_reward(p: Tensor, forces: Tensor, f_max: float) -> Tensor:
     """E[R] = p (F_max − F) − (1 − p) F_max for success probabilities `p`."""
     p = p.to(torch.float64)
     return p * (f_max - torch.as_tensor(forces, dtype=torch.float64)) - (1 - p) * f_max
@@ -44,23 +43,27 @@ def success_probability(
 
 
 def min_force(
-    belief: Belief, candidates: Tensor, forces: Tensor, planner: str = "mc",
-    n_samples: int = 128, f_max: float = F_MAX,
+    belief: Belief, candidates: Tensor, forces: Tensor, force_range: tuple[float, float],
+    planner: str = "mc", n_samples: int = 128,
 ) -> int:
-    """Index of the candidate with the highest expected reward."""
+    """Index of the candidate with the highest expected reward; F_max is `force_range[1]`."""
     forces = check_forces(forces, check_grasps(candidates, "candidate pool"))
     p = success_probability(belief, candidates, planner, n_samples)
-    return int(expected_reward(p, forces, f_max).argmax())
+    return int(expected_reward(p, forces, force_range[1]).argmax())
 
 
 def normalised_regret(
-    forces: Tensor, labels: Tensor, chosen: int, f_max: float = F_MAX
+    forces: Tensor, labels: Tensor, chosen: int, force_range: tuple[float, float]
 ) -> float | None:
-    """(best stable reward in the pool − reward of `chosen`) / 15, or None when no grasp in the
-    pool is stable. In [0, 1] for a stable choice; the evaluation averages it over those."""
+    """(best stable reward in the pool − reward of `chosen`) / (F_max − F_min), or None when no
+    grasp in the pool is stable. F_max − F_min is the largest possible gap between stable
+    grasps, so this is in [0, 1] for a stable choice (0 when the range is a single force); the
+    evaluation averages it over those."""
     stable = torch.as_tensor(labels).bool()
     forces = check_forces(forces, stable.shape[0])
     if not bool(stable.any()):
         return None
+    f_min, f_max = force_range
     r = reward(forces, stable, f_max)
-    return float((r[stable].max() - r[chosen]) / REGRET_SCALE)
+    gap = float(r[stable].max() - r[chosen])
+    return gap / (f_max - f_min) if f_max > f_min else 0.0

@@ -18,7 +18,8 @@ Two modes give the same labels up to the slip threshold's chaos (`gnp bench sim`
   a re-close before every direction and all directions simulated to the end.
 
 The object body's frame is its principal frame at the centre of mass, so that PyBullet's base
-pose (always the CoM frame) and the body frame coincide.
+pose (always the CoM frame) and the body frame coincide. The module stays whole: both modes are
+one `Labeller` over the same world, its saved states and the same stability test.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ import numpy as np
 import pybullet as pb
 
 from gnp.config import LabelConfig
-from gnp.objects.dynamics import Dynamics
+from gnp.objects.dynamics import Dynamics, principal_frame
 from gnp.objects.geometry import Geometry
 from gnp.sim.grasps import Grasps, perpendicular
 from gnp.sim.hand import FINGER_OPEN, PAD_DEPTH, hand_in_object, hand_urdf
@@ -72,22 +73,6 @@ class Outcome:
 def perturbation_directions(axis: np.ndarray, n: int) -> np.ndarray:
     """n unit directions evenly spread in the plane perpendicular to `axis` [3]."""
     return perpendicular(np.tile(axis, (n, 1)), 2 * np.pi * np.arange(n) / n)
-
-
-def principal_frame(geometry: Geometry, dynamics: Dynamics) -> tuple[np.ndarray, np.ndarray]:
-    """Rotation [3,3] of the principal axes about the CoM and the principal moments [3].
-
-    Uniform density scaled to the object's mass, shifted from the centroid to the sampled
-    CoM (parallel-axis theorem): the CoM offset is the property the model must infer.
-    """
-    mesh = geometry.mesh
-    inertia = mesh.moment_inertia * (dynamics.mass / mesh.mass)
-    d = np.asarray(mesh.center_mass) - dynamics.com
-    inertia = inertia + dynamics.mass * (np.dot(d, d) * np.eye(3) - np.outer(d, d))
-    moments, axes = np.linalg.eigh(inertia)
-    if np.linalg.det(axes) < 0:
-        axes[:, 2] *= -1
-    return axes, np.maximum(moments, 1e-9)
 
 
 def _quat(rotation: np.ndarray) -> list[float]:

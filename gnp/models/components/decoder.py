@@ -41,12 +41,16 @@ class Decoder(nn.Module):
         """Logits of every (z, grasp) pair: `h [..., n, H]`, `z [..., S, d] -> [..., S, n]`.
 
         Leading dims broadcast. The S axis is processed in chunks so that no hidden activation
-        exceeds about `max_elements` elements.
+        exceeds about `max_elements` elements. One latent (S = 1) is a single chunk whatever the
+        shapes, computed without the chunk-size arithmetic, which torch.export would otherwise
+        freeze to its example's batch size (`gnp.models.export`).
         """
         hz = self.latent_layer(z)
+        hg = h.unsqueeze(-3)
+        if hz.shape[-2] == 1:
+            return self._rest(torch.relu_(hg + hz.unsqueeze(-2)))
         lead = torch.broadcast_shapes(h.shape[:-2], z.shape[:-2]).numel()
         chunk = max(1, max_elements // max(1, lead * h.shape[-2] * self._max_width))
-        hg = h.unsqueeze(-3)
         parts = (hz,) if chunk >= hz.shape[-2] else hz.split(chunk, dim=-2)
         outs = [self._rest(torch.relu_(hg + part.unsqueeze(-2))) for part in parts]
         return outs[0] if len(outs) == 1 else torch.cat(outs, dim=-2)

@@ -38,6 +38,7 @@ class GraspEmbedder(nn.Module):
         return self.global_net(cloud)
 
     def embed_grasps(self, obj_emb: Tensor, grasps: Tensor, local: Tensor) -> Tensor:
-        """`obj_emb [..., Eo]`, `grasps [..., n, 13]`, `local [..., n, L, 3]` -> `[..., n, Eg]`."""
+        """`obj_emb [..., Eo]`, `grasps [..., n, grasp_dim]`, `local [..., n, L, 3]`
+        -> `[..., n, Eg]`."""
         obj = obj_emb.unsqueeze(-2).expand(*grasps.shape[:-1], obj_emb.shape[-1])
         return torch.cat([grasps, self.local_net(local), obj], dim=-1)

@@ -1,0 +1,121 @@
+"""The MLflow runs of a sweep (docs/design.md §9): one `sweep` parent run, with figures 4–9 and the
+tables as artifacts, and one `evaluate` child run per point and planner.
+
+Each function finds what an earlier, interrupted sweep already logged and adds only the rest, so a
+resumed sweep logs every run once; `flows/sweep.py` runs them as Prefect tasks.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import mlflow
+import pandas as pd
+from filelock import FileLock
+from mlflow.entities import Metric, Param
+from mlflow.utils.mlflow_tags import MLFLOW_PARENT_RUN_ID, MLFLOW_RUN_NAME
+
+from gnp import tracking
+from gnp.analysis.figures import save_all
+from gnp.atomic import open_atomic
+from gnp.config import Config
+from gnp.evaluation.names import point_params
+from gnp.evaluation.reference import summary as reference_summary
+from gnp.evaluation.sweep import DEMO_FILE, PARENT_FILE, SweepStore, points, run_metrics, sweep_params
+
+if TYPE_CHECKING:
+    from gnp.models.registry import FamilyModels
+
+
+def parent_run(cfg: Config, sweep_root: Path, sid: str, dataset_root: Path,
+               models: dict[str, FamilyModels], tracking_uri: str | None = None) -> str:
+    """The sweep's parent run: found by its `gnp.sweep_id`, else created with the config's
+    params, the models it evaluates (tags `gnp.models.FAMILY` and model inputs) and the dataset
+    input. Found-or-created under a lock in the sweep folder, so that two sweeps started
+    together with the same ID make one parent run."""
+    client = mlflow.MlflowClient(tracking.tracking_uri(tracking_uri))
+    experiment_id = tracking.experiment_id(client, cfg.name)
+    Path(sweep_root).mkdir(parents=True, exist_ok=True)
+    with FileLock(Path(sweep_root) / ".parent.lock"):
+        found = client.search_runs([experiment_id], f"tags.`gnp.sweep_id` = '{sid}' and "
+                                   "tags.`gnp.stage` = 'sweep'", order_by=["attributes.start_time ASC"])
+        if found:
+            return found[0].info.run_id
+        tags = {"gnp.stage": "sweep", "gnp.sweep_id": sid, MLFLOW_RUN_NAME: f"sweep-{sid}",
+                **tracking.lineage_tags(cfg)}
+        tags |= {f"gnp.models.{fam}": m.label for fam, m in models.items()}
+        run = client.create_run(experiment_id, tags=tags)
+        run_id = run.info.run_id
+        client.log_batch(run_id, params=[Param(k, v) for k, v in sweep_params(cfg).items()])
+        tracking.log_dataset(client, run_id, dataset_root, "evaluation")
+        tracking.log_models(client, run_id, [i for m in models.values()
+                                             for i in (m.gnp_model_id, m.observation_model_id)])
+        with open_atomic(Path(sweep_root) / PARENT_FILE) as f:
+            f.write(run_id)
+        return run_id
+
+
+def _ms(seconds: float) -> int:
+    return int(round(seconds * 1000))
+
+
+def log_points(cfg: Config, sweep_root: Path, parent: str, dataset_root: Path,
+               models: dict[str, FamilyModels], metrics: pd.DataFrame,
+               tracking_uri: str | None = None) -> list[str]:
+    """One `evaluate` child run of `parent` per point and planner not logged yet: params, step
+    metrics, per-object records, the dataset and the evaluated model version as inputs, and the
+    start and end of the point's evaluation. Returns the ids of the runs it made."""
+    client = mlflow.MlflowClient(tracking.tracking_uri(tracking_uri))
+    experiment_id = client.get_run(parent).info.experiment_id
+    store = SweepStore(sweep_root)
+    logged = {r.data.tags.get("gnp.point_run") for r in client.search_runs(
+        [experiment_id], f"tags.`{MLFLOW_PARENT_RUN_ID}` = '{parent}'", max_results=10_000)}
+    made = []
+    for family in models:
+        fm = models[family]
+        for point in points(cfg):
+            times = store.times(family, point)
+            for planner in cfg.evaluation.planners:
+                name = f"{family}-{point.key}-{planner}"
+                if name in logged:
+                    continue
+                gnp = point.belief == "gnp"
+                tags = {MLFLOW_PARENT_RUN_ID: parent, "gnp.stage": "evaluate", "gnp.point_run": name,
+                        MLFLOW_RUN_NAME: name, "gnp.model": fm.gnp if gnp else fm.observation,
+                        "gnp.gnp_model": fm.gnp, "gnp.observation_model": fm.observation,
+                        **tracking.lineage_tags(cfg)}
+                run = client.create_run(experiment_id, start_time=None if times is None else _ms(times[0]),
+                                        tags=tags)
+                run_id = run.info.run_id
+                batch = [Metric(m, value, 0 if times is None else _ms(times[1]), step)
+                         for m, value, step in run_metrics(metrics, family, point.key, planner)]
+                params = [Param(k, v) for k, v in point_params(family, point, planner).items()]
+                for i in range(0, max(len(batch), 1), 900):
+                    client.log_batch(run_id, metrics=batch[i:i + 900], params=params if i == 0 else [])
+                tracking.log_dataset(client, run_id, dataset_root, "evaluation")
+                tracking.log_models(client, run_id, [fm.gnp_model_id if gnp else fm.observation_model_id])
+                client.log_artifact(run_id, str(store.path(family, point)), "per_object")
+                client.set_terminated(run_id, end_time=None if times is None else _ms(times[1]))
+                made.append(run_id)
+    return made
+
+
+def figures_and_tables(sweep_root: Path, parent: str, metrics: pd.DataFrame, timings: pd.DataFrame,
+                       references: pd.DataFrame, demo: pd.DataFrame | None, note: str,
+                       tracking_uri: str | None = None) -> list[str]:
+    """Figures 4–9 and the sweep's tables, written to the sweep folder and logged to `parent`
+    (with the reference levels as metrics); returns the figures' paths."""
+    client = mlflow.MlflowClient(tracking.tracking_uri(tracking_uri))
+    store = SweepStore(sweep_root)
+    client.log_batch(parent, metrics=[Metric(f"reference.{k}", v, 0, 0)
+                                      for k, v in reference_summary(references).items()])
+    client.log_artifact(parent, str(store.write_table("references.csv", references)))
+    figures = save_all(metrics, timings, Path(sweep_root) / "figures", note, references)
+    for path in figures:
+        client.log_artifact(parent, str(path), "figures")
+    client.log_artifact(parent, str(store.write_table("step_metrics.csv", metrics)))
+    client.log_artifact(parent, str(store.write_table("timings.csv", timings)))
+    if demo is not None:
+        client.log_artifact(parent, str(Path(sweep_root) / DEMO_FILE))
+    return [str(p) for p in figures]

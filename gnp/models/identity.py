@@ -1,0 +1,60 @@
+"""What identifies a training, and where it keeps its files (docs/design.md §9).
+
+A training is identified by its dataset, its model sizes and the train fields that a resume
+must keep (`train_key`); its folder `runs/NAME-KEY/FAMILY-KIND/` holds its checkpoints, the id
+of its MLflow run and, once it has ended, `finished.json`. A rerun finds them there.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Literal
+
+from gnp.config import Config
+from gnp.models.config import RUNTIME_TRAIN_FIELDS, observation_train_config
+
+Kind = Literal["gnp", "observation"]
+KINDS: tuple[Kind, ...] = ("gnp", "observation")
+RESUMABLE_FIELDS = RUNTIME_TRAIN_FIELDS | {"epochs", "patience"}
+LEGACY_TRAIN_VALUES = {"dynamics_standardise": False}
+"""Train fields added after models were first trained, with the value that trained those models:
+a key leaves such a field out at that value, when the field cannot change the model (no dynamics
+term) and for the observation model (which does not depend on it), so those trainings are still
+found."""
+"""TrainConfig fields that may differ between a checkpoint and the training that resumes it."""
+DEFAULT_ROOT = Path("runs")
+CHECKPOINTS = "checkpoints"
+"""The folder of a training's Lightning checkpoints (`best-EPOCH.ckpt`, `last.ckpt`)."""
+RUN_ID_FILE = "mlflow_run_id"
+FINISHED_FILE = "finished.json"
+"""Written when a training ends (max epochs or early stop): a rerun reuses it instead of fitting on."""
+
+
+def train_key(cfg: Config, dataset_hash: str, kind: Kind = "gnp") -> str:
+    """Identity of a training: the dataset, the model and the train fields a resume must keep
+    (for the observation model, only those it depends on)."""
+    train = cfg.train if kind == "gnp" else observation_train_config(cfg.train)
+    skip = set(RESUMABLE_FIELDS)
+    if kind != "gnp" or cfg.train.dynamics_weight == 0:
+        skip |= set(LEGACY_TRAIN_VALUES)
+    else:
+        skip |= {f for f, legacy in LEGACY_TRAIN_VALUES.items() if getattr(cfg.train, f) == legacy}
+    data = {"dataset": dataset_hash, "model": cfg.model.model_dump(mode="json"),
+            "train": train.model_dump(mode="json", exclude=skip)}
+    blob = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def default_out(cfg: Config, dataset_hash: str, family: str, kind: Kind) -> Path:
+    """`runs/NAME-KEY/FAMILY-KIND`: a rerun of the same training finds its checkpoints. A
+    finished training of the same key under another config name is reused (variants that
+    change only the GNP's loss share one observation model)."""
+    key = train_key(cfg, dataset_hash, kind)
+    own = DEFAULT_ROOT / f"{cfg.name}-{key}" / f"{family}-{kind}"
+    if not (own / FINISHED_FILE).is_file():
+        for other in sorted(DEFAULT_ROOT.glob(f"*-{key}/{family}-{kind}")):
+            if (other / FINISHED_FILE).is_file():
+                return other
+    return own

@@ -1,0 +1,106 @@
+"""Lightning's side of a training: the module of a kind, its trainer, checkpoints and the fit.
+
+The trainer keeps the checkpoint with the best validation BCE and the last one (to resume
+from), stops early after `train.patience` epochs without a better one, and logs one line per
+epoch; `fit` records where the best checkpoint is in `finished.json`.
+"""
+
+from __future__ import annotations
+
+import logging
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+
+import lightning as L
+import torch
+from lightning.pytorch.callbacks import Callback, EarlyStopping, ModelCheckpoint
+from lightning.pytorch.loggers import MLFlowLogger
+
+from gnp.config import Config, ConfigError
+from gnp.data.store import write_json
+from gnp.models.config import observation_train_config
+from gnp.models.datamodule import GraspDataModule
+from gnp.models.identity import RESUMABLE_FIELDS, Kind
+from gnp.models.modules import GNPModule, ObservationModule
+
+log = logging.getLogger(__name__)
+
+
+def make_module(kind: Kind, cfg: Config, data: GraspDataModule) -> L.LightningModule:
+    """The Lightning module that trains a model of `kind` with `cfg`'s sizes and training on
+    `data` (set up: a GNP standardising θ takes its training objects' mean and std)."""
+    if kind == "gnp":
+        stats = data.dynamics_stats() if cfg.train.dynamics_standardise else None
+        return GNPModule(cfg.model, cfg.train, stats)
+    return ObservationModule(cfg.model, observation_train_config(cfg.train))
+
+
+def resume_point(module: L.LightningModule, ckpt_dir: Path) -> Path | None:
+    """The newest loadable checkpoint of `ckpt_dir`, checked against the module's config."""
+    found = sorted(ckpt_dir.glob("*.ckpt"),
+                   key=lambda p: (p.name != "last.ckpt", -p.stat().st_mtime))
+    for path in found:
+        try:
+            saved = torch.load(path, map_location="cpu", weights_only=False)["hyper_parameters"]
+        except Exception as e:  # a checkpoint cut short by a kill: try the next one
+            log.warning("%s: not loadable (%s), skipped", path, e)
+            continue
+        diffs = [f"{group}.{key}: {saved[group].get(key)} -> {value}"
+                 for group in ("model_config", "train_config")
+                 for key, value in module.hparams[group].items()
+                 if saved[group].get(key) != value
+                 and not (group == "train_config" and key in RESUMABLE_FIELDS)]
+        if diffs:
+            raise ConfigError(f"{path}: trained with another config ({'; '.join(diffs)}); "
+                              "train with resume=False or another out_dir")
+        return path
+    return None
+
+
+class EpochProgress(Callback):
+    """One log line per finished epoch (from rank 0): `FAMILY/KIND epoch i/N: val/bce …`."""
+
+    def __init__(self, label: str):
+        self.label = label
+
+    def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        if not trainer.is_global_zero:
+            return
+        values = {k: float(v) for k, v in trainer.callback_metrics.items()
+                  if k.startswith(("val/", "train/loss"))}
+        log.info("%s epoch %d/%d: %s", self.label, trainer.current_epoch + 1, trainer.max_epochs,
+                 ", ".join(f"{k} {v:.4f}" for k, v in sorted(values.items())))
+
+
+def make_trainer(cfg: Config, logger: MLFlowLogger, ckpt_dir: Path, out: Path, label: str,
+                 callbacks: Sequence[Callback] = ()) -> tuple[L.Trainer, ModelCheckpoint]:
+    """The Lightning trainer of a training (`label`: FAMILY/KIND, for its progress lines) and
+    its best-checkpoint callback."""
+    best = ModelCheckpoint(dirpath=ckpt_dir, filename="best-{epoch:03d}", monitor="val/bce",
+                           mode="min", save_top_k=1, save_last=True)
+    stop = [] if cfg.train.patience is None else [
+        EarlyStopping(monitor="val/bce", mode="min", patience=cfg.train.patience)]
+    trainer = L.Trainer(
+        max_epochs=cfg.train.epochs, accelerator=cfg.train.accelerator,
+        devices=cfg.train.devices, strategy=cfg.train.strategy, logger=logger,
+        callbacks=[best, *stop, EpochProgress(label), *callbacks], enable_progress_bar=False,
+        enable_model_summary=False, num_sanity_val_steps=0, log_every_n_steps=1,
+        default_root_dir=out,
+    )
+    return trainer, best
+
+
+def fit(trainer: L.Trainer, best: ModelCheckpoint, module: L.LightningModule,
+        data: GraspDataModule, start: Path | None, finished: Path) -> dict:
+    """Fit (from `start` if given); rank 0 writes `finished` (best checkpoint, its BCE, epochs)."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "Checkpoint directory .* exists and is not empty")
+        trainer.fit(module, datamodule=data, ckpt_path=start)
+    done = {"best_checkpoint": best.best_model_path or best.last_model_path,
+            "best_val_bce": float("nan") if best.best_model_score is None
+            else float(best.best_model_score),
+            "epochs": trainer.current_epoch}
+    if trainer.is_global_zero:
+        write_json(finished, done)
+    return done
