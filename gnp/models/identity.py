@@ -18,12 +18,12 @@ from gnp.models.config import RUNTIME_TRAIN_FIELDS, observation_train_config
 Kind = Literal["gnp", "observation"]
 KINDS: tuple[Kind, ...] = ("gnp", "observation")
 RESUMABLE_FIELDS = RUNTIME_TRAIN_FIELDS | {"epochs", "patience"}
+"""TrainConfig fields that may differ between a checkpoint and the training that resumes it."""
 LEGACY_TRAIN_VALUES = {"dynamics_standardise": False}
 """Train fields added after models were first trained, with the value that trained those models:
 a key leaves such a field out at that value, when the field cannot change the model (no dynamics
 term) and for the observation model (which does not depend on it), so those trainings are still
 found."""
-"""TrainConfig fields that may differ between a checkpoint and the training that resumes it."""
 DEFAULT_ROOT = Path("runs")
 CHECKPOINTS = "checkpoints"
 """The folder of a training's Lightning checkpoints (`best-EPOCH.ckpt`, `last.ckpt`)."""
