@@ -27,7 +27,7 @@ evaluation:
   max_objects: 200
   steps: [0, 1, 2, 3, 4, 5, 6, 8, 10, 15, 20, 25]
   particle_counts: [1000]
-  pf_methods: [ibis]
+  pf_algorithms: [ibis]
   pf_sources: [replay]
 train:
   epochs: 20

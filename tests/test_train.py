@@ -166,6 +166,31 @@ def test_training_resumes_from_last_checkpoint(dataset: tuple[Path, str], uri: s
         train(tiny(epochs=3, lr=1e-2), dataset[0], "gnp", tracking_uri=uri, out_dir=tmp_path)
 
 
+def test_resume_check_reads_old_checkpoints_as_their_key_does(tmp_path: Path) -> None:
+    """A checkpoint saved before `dynamics_standardise` existed counts at its legacy value (raw
+    θ), and the observation model ignores the GNP's loss fields, as `train_key` does."""
+    from gnp.models.trainer import resume_point
+
+    def saved(module: L.LightningModule, **train: object) -> Path:
+        hparams = {**module.hparams, "train_config": {**module.hparams["train_config"], **train}}
+        hparams["train_config"].pop("dynamics_standardise")
+        path = tmp_path / str(len(list(tmp_path.iterdir()))) / "last.ckpt"
+        path.parent.mkdir()
+        torch.save({"hyper_parameters": hparams}, path)
+        return path
+
+    observation = ObservationModule(ModelConfig(), TrainConfig())
+    path = saved(observation, dynamics_weight=0.0, kl_weight=0.5)
+    assert resume_point(observation, path.parent) == path
+    with pytest.raises(ConfigError, match="lr: 0.01 -> 0.001"):
+        resume_point(observation, saved(ObservationModule(ModelConfig(), TrainConfig(lr=1e-2)),
+                                        ).parent)
+    stats = ([0.0] * DYNAMICS_DIM, [1.0] * DYNAMICS_DIM)
+    gnp = GNPModule(ModelConfig(), TrainConfig(), stats)
+    with pytest.raises(ConfigError, match="dynamics_standardise: False -> True"):
+        resume_point(gnp, saved(gnp).parent)
+
+
 def _copy(root: Path, to: Path) -> Path:
     shutil.copytree(root, to, ignore=shutil.ignore_patterns("chunks"))
     return to
