@@ -22,7 +22,8 @@ def _bench(args: argparse.Namespace) -> int:
     elif args.what == "generate":
         from gnp.bench import generate
 
-        result = generate.run(args.config or Path("configs/boxes.yaml"), geometries=args.geometries,
+        result = generate.run(args.config or Path("configs/boxes.yaml"),
+                              geometries=args.geometries or generate.GEOMETRIES,
                               objects_per_chunk=args.objects_per_chunk, repeats=args.repeats)
     elif args.what == "inference":
         from gnp.bench import inference
@@ -152,7 +153,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--objects", type=int, default=100, help="test objects (bench inference)")
     bench.add_argument("--updates", type=int, default=25, help="updates per object (bench inference)")
     bench.add_argument("--config", type=Path, default=None, help="config (bench generate)")
-    bench.add_argument("--geometries", type=int, default=48, help="geometries (bench generate)")
+    bench.add_argument("--geometries", type=int, default=None,
+                       help="geometries (bench generate; default gnp.bench.generate.GEOMETRIES)")
     bench.add_argument("--objects-per-chunk", type=int, default=4, help="chunk size (bench generate)")
     bench.add_argument("--repeats", type=int, default=1, help="alternating 1/2-worker runs (bench generate)")
     bench.add_argument("--json", action="store_true", help="one line of JSON")

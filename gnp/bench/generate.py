@@ -15,7 +15,13 @@ from gnp.config import Config, load_config
 from gnp.runtime import prefect_server
 
 
-def run(config: Path = Path("configs/boxes.yaml"), geometries: int = 48, objects_per_chunk: int = 4,
+GEOMETRIES = 144
+"""Geometries a run generates by default: about 100 s on one worker, so that what every run pays
+once (spawning the workers and importing Prefect in them, about 3 s) is not what is measured; at
+48 geometries it was a sixth of a two-worker run."""
+
+
+def run(config: Path = Path("configs/boxes.yaml"), geometries: int = GEOMETRIES, objects_per_chunk: int = 4,
         workers: tuple[int, ...] = (1, 2), tracking_uri: str | None = None, repeats: int = 1) -> dict:
     """Generate `geometries` train geometries (1 dynamics sample each) per worker count, the
     worker counts alternating `repeats` times; the speed-up is the median over repeats.

@@ -1,0 +1,6 @@
+# shapenet_cpu_dynamics with the partial context D_t of the loss drawn from 0-10 grasps instead of
+# 0..T (as boxes_cpu_dynamics_small_t), on the same dataset; its own MLflow experiment.
+extends: shapenet_cpu_dynamics.yaml
+name: shapenet_cpu_dynamics_small_t
+train:
+  partial_context: [0, 10]
