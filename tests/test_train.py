@@ -168,7 +168,8 @@ def test_training_resumes_from_last_checkpoint(dataset: tuple[Path, str], uri: s
 
 def test_resume_check_reads_old_checkpoints_as_their_key_does(tmp_path: Path) -> None:
     """A checkpoint saved before `dynamics_standardise` existed counts at its legacy value (raw
-    θ), and the observation model ignores the GNP's loss fields, as `train_key` does."""
+    θ), which matters only with a dynamics term, and the observation model ignores the GNP's
+    loss fields, as `train_key` does."""
     from gnp.models.trainer import resume_point
 
     def saved(module: L.LightningModule, **train: object) -> Path:
@@ -189,6 +190,9 @@ def test_resume_check_reads_old_checkpoints_as_their_key_does(tmp_path: Path) ->
     gnp = GNPModule(ModelConfig(), TrainConfig(), stats)
     with pytest.raises(ConfigError, match="dynamics_standardise: False -> True"):
         resume_point(gnp, saved(gnp).parent)
+    elbo = GNPModule(ModelConfig(), TrainConfig(dynamics_weight=0.0), stats)
+    path = saved(elbo)
+    assert resume_point(elbo, path.parent) == path  # no dynamics term: θ's scaling is moot
 
 
 def _copy(root: Path, to: Path) -> Path:

@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Literal
 
 from gnp.config import Config
-from gnp.models.config import RUNTIME_TRAIN_FIELDS, observation_train_config
+from gnp.models.config import GNP_ONLY_TRAIN_FIELDS, RUNTIME_TRAIN_FIELDS, TrainConfig
 
 Kind = Literal["gnp", "observation"]
 KINDS: tuple[Kind, ...] = ("gnp", "observation")
@@ -32,17 +33,28 @@ FINISHED_FILE = "finished.json"
 """Written when a training ends (max epochs or early stop): a rerun reuses it instead of fitting on."""
 
 
+def key_train_fields(train: Mapping[str, object], kind: Kind) -> dict[str, object]:
+    """The train fields (as dumped to JSON) that a training's key holds: a field missing from
+    `train` (dumped before it existed) counts at its legacy value; the observation model's GNP-only
+    fields count at their defaults; resumable fields are left out, and so are legacy fields at
+    their legacy value, without a dynamics term, and for the observation model."""
+    fields = {**LEGACY_TRAIN_VALUES, **train}
+    if kind != "gnp":
+        defaults = TrainConfig().model_dump(mode="json")
+        fields |= {f: defaults[f] for f in GNP_ONLY_TRAIN_FIELDS}
+    skip = set(RESUMABLE_FIELDS)
+    if kind != "gnp" or fields["dynamics_weight"] == 0:
+        skip |= set(LEGACY_TRAIN_VALUES)
+    else:
+        skip |= {f for f, legacy in LEGACY_TRAIN_VALUES.items() if fields[f] == legacy}
+    return {f: v for f, v in fields.items() if f not in skip}
+
+
 def train_key(cfg: Config, dataset_hash: str, kind: Kind = "gnp") -> str:
     """Identity of a training: the dataset, the model and the train fields a resume must keep
     (for the observation model, only those it depends on)."""
-    train = cfg.train if kind == "gnp" else observation_train_config(cfg.train)
-    skip = set(RESUMABLE_FIELDS)
-    if kind != "gnp" or cfg.train.dynamics_weight == 0:
-        skip |= set(LEGACY_TRAIN_VALUES)
-    else:
-        skip |= {f for f, legacy in LEGACY_TRAIN_VALUES.items() if getattr(cfg.train, f) == legacy}
     data = {"dataset": dataset_hash, "model": cfg.model.model_dump(mode="json"),
-            "train": train.model_dump(mode="json", exclude=skip)}
+            "train": key_train_fields(cfg.train.model_dump(mode="json"), kind)}
     blob = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 

@@ -19,9 +19,9 @@ from lightning.pytorch.loggers import MLFlowLogger
 
 from gnp.config import Config, ConfigError
 from gnp.data.store import write_json
-from gnp.models.config import GNP_ONLY_TRAIN_FIELDS, observation_train_config
+from gnp.models.config import observation_train_config
 from gnp.models.datamodule import GraspDataModule
-from gnp.models.identity import LEGACY_TRAIN_VALUES, RESUMABLE_FIELDS, Kind
+from gnp.models.identity import LEGACY_TRAIN_VALUES, Kind, key_train_fields
 from gnp.models.modules import GNPModule, ObservationModule
 
 log = logging.getLogger(__name__)
@@ -37,9 +37,8 @@ def make_module(kind: Kind, cfg: Config, data: GraspDataModule) -> L.LightningMo
 
 
 def resume_point(module: L.LightningModule, ckpt_dir: Path) -> Path | None:
-    """The newest loadable checkpoint of `ckpt_dir`, checked against the module's config: the
-    fields a training's key holds (a field added since counts at its legacy value; the
-    observation model ignores the GNP's loss fields)."""
+    """The newest loadable checkpoint of `ckpt_dir`, checked against the module's config on the
+    fields a training's key holds (`key_train_fields`)."""
     found = sorted(ckpt_dir.glob("*.ckpt"),
                    key=lambda p: (p.name != "last.ckpt", -p.stat().st_mtime))
     for path in found:
@@ -48,14 +47,15 @@ def resume_point(module: L.LightningModule, ckpt_dir: Path) -> Path | None:
         except Exception as e:  # a checkpoint cut short by a kill: try the next one
             log.warning("%s: not loadable (%s), skipped", path, e)
             continue
+        kind = "observation" if isinstance(module, ObservationModule) else "gnp"
         saved["train_config"] = {**LEGACY_TRAIN_VALUES, **saved["train_config"]}
-        ignored = RESUMABLE_FIELDS | (GNP_ONLY_TRAIN_FIELDS
-                                      if isinstance(module, ObservationModule) else frozenset())
+        kept = {"model_config": saved["model_config"],
+                "train_config": key_train_fields(saved["train_config"], kind)}
+        wanted = {"model_config": module.hparams["model_config"],
+                  "train_config": key_train_fields(module.hparams["train_config"], kind)}
         diffs = [f"{group}.{key}: {saved[group].get(key)} -> {value}"
                  for group in ("model_config", "train_config")
-                 for key, value in module.hparams[group].items()
-                 if saved[group].get(key) != value
-                 and not (group == "train_config" and key in ignored)]
+                 for key, value in wanted[group].items() if kept[group].get(key) != value]
         if diffs:
             raise ConfigError(f"{path}: trained with another config ({'; '.join(diffs)}); "
                               "train with resume=False or another out_dir")
