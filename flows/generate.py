@@ -10,17 +10,14 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import mlflow
 from prefect import flow, get_run_logger, task
 from prefect.futures import as_completed
 
-from gnp import tracking
 from gnp.config import Config
 from gnp.data import generate as gen
 from gnp.data import store
 from gnp.data.objects import ObjectSpec
 from gnp.runtime import task_runner
-from gnp.tracking import flatten, start_run
 
 
 @task(retries=2, retry_delay_seconds=1, name="label-chunk",
@@ -32,7 +29,15 @@ def label_chunk_task(cfg: Config, root: Path, index: int, chunk: tuple[ObjectSpe
 @task(name="track-dataset", task_run_name="track-{manifest[dataset_hash]}")
 def track_dataset(cfg: Config, root: Path, manifest: dict, tracking_uri: str | None) -> str:
     """Log the dataset as an MLflow run (stage `dataset`) unless this experiment has one for its
-    hash already; returns the run id."""
+    hash already; returns the run id.
+
+    MLflow is imported here, not with the module: every task-runner worker imports this module
+    to run `label_chunk_task`, and MLflow's import (about 2 s) would delay each one's first chunk.
+    """
+    import mlflow
+
+    from gnp import tracking
+
     uri = tracking.tracking_uri(tracking_uri)
     client = mlflow.MlflowClient(uri)
     experiment = tracking.experiment_id(client, cfg.name)
@@ -41,10 +46,10 @@ def track_dataset(cfg: Config, root: Path, manifest: dict, tracking_uri: str | N
                                "attributes.status = 'FINISHED'", max_results=1)
     if found:
         return found[0].info.run_id
-    with start_run(cfg, "dataset", f"dataset-{manifest['dataset_hash']}", uri,
+    with tracking.start_run(cfg, "dataset", f"dataset-{manifest['dataset_hash']}", uri,
                    tags={"gnp.dataset_hash": manifest["dataset_hash"],
                          "gnp.dataset_path": str(root.resolve())}) as run:
-        mlflow.log_params(flatten(manifest["config"]))
+        mlflow.log_params(tracking.flatten(manifest["config"]))
         metrics = {"objects": manifest["counts"]["objects"], "grasps": manifest["counts"]["grasps"],
                    "stable_fraction": manifest["counts"]["stable_fraction"],
                    "rejected": len(manifest["rejected"]), "wall_s": manifest["wall_s"]}

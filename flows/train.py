@@ -1,6 +1,7 @@
 """Flow: train the GNP and the particle-filter observation model of each family on a dataset.
 
-One task per (family, kind), run one after the other: each training already uses every core.
+One task per (family, kind), run one after the other (each training already uses every core),
+the observation model first: a GNP trained on synthetic objects is labelled by it.
 A rerun resumes each training from its last checkpoint (`gnp.models.training.train`).
 """
 
@@ -12,8 +13,10 @@ from prefect import flow, get_run_logger, task
 
 from gnp.config import Config
 from gnp.models import training
-from gnp.models.identity import KINDS, Kind
+from gnp.models.identity import Kind
 from gnp.models.training import TrainResult
+
+TRAIN_ORDER: tuple[Kind, ...] = ("observation", "gnp")
 
 
 @task(name="train-model", task_run_name="train-{family}-{kind}")
@@ -27,7 +30,7 @@ def train_flow(cfg: Config, dataset_root: Path,
                tracking_uri: str | None = None) -> list[TrainResult]:
     """Train both models for every family of `cfg` on the dataset in `dataset_root`."""
     results = [train_task(cfg, Path(dataset_root), fam.name, kind, tracking_uri)
-               for fam in cfg.families for kind in KINDS]
+               for fam in cfg.families for kind in TRAIN_ORDER]
     get_run_logger().info(training.summary(results))
     return results
 

@@ -213,6 +213,11 @@ RUNTIME_FIELDS: dict[str, object] = {"runner": True, "objects_per_chunk": True,
 """Fields that change how or where work runs, never what it produces: left out of hashes."""
 
 
+UNHASHED_DEFAULTS: dict[str, dict[str, object]] = {"train": {"synthetic_fraction": 0.0}}
+"""Fields added after sweeps were published, left out of the hash at these values (their
+defaults, what those sweeps ran), so that every earlier config keeps its hash and sweep ID."""
+
+
 DATA_FIELDS = {"seed", "families", "dynamics", "grasps", "label", "features"}
 """The groups a dataset depends on."""
 
@@ -255,6 +260,9 @@ class Config(_Strict):
         names = [f.name for f in self.families]
         if len(set(names)) != len(names):
             raise ValueError(f"families: each family may appear once, got {names}")
+        if self.train.synthetic_fraction > 0 and self.train.dynamics_weight == 0:
+            raise ValueError("train.synthetic_fraction: synthetic objects train the dynamics term, "
+                             "so they need train.dynamics_weight > 0")
         if self.train.dynamics_weight > 0 and self.model.latent_dim < self.model.dynamics_dim:
             raise ValueError(f"train.dynamics_weight: needs model.latent_dim >= "
                              f"{self.model.dynamics_dim} (the dynamics it supervises), got "
@@ -264,6 +272,10 @@ class Config(_Strict):
     def hash(self, *, include: set[str] | None = None) -> str:
         """Stable content hash of the config (runtime fields left out; only `include` if given)."""
         data = self.model_dump(mode="json", include=include, exclude=RUNTIME_FIELDS)
+        for group, fields in UNHASHED_DEFAULTS.items():
+            for name, value in fields.items():
+                if group in data and data[group].get(name) == value:
+                    del data[group][name]
         blob = json.dumps(data, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 

@@ -21,7 +21,7 @@ from gnp.evaluation.adaptation import ObjectGrasps, adapt
 from gnp.evaluation.names import STEP_METRICS
 from gnp.inference.amortized import AmortizedBelief
 from gnp.inference.models import GNPModel, ObservationLikelihood
-from gnp.inference.particle_filter import ParticleFilter
+from gnp.inference.particle_filter import ParticleFilter, prior_box
 from gnp.models.gnp import GNP, ObservationModel
 from gnp.planning import PLANNERS
 
@@ -94,9 +94,7 @@ def prepare(root, gnp: GNP, observation: ObservationModel, max_objects: int | No
         for store, inputs in ((out_gnp, x), (out_pf, h)):
             store.append(ObjectGrasps(e["object_id"], inputs[0], labels[0], forces[0],
                                       inputs[1], labels[1], forces[1]))
-        low = torch.cat([cloud.min(0).values, torch.tensor([-1.0, -1.0])])
-        high = torch.cat([cloud.max(0).values, torch.tensor([1.0, 1.0])])
-        boxes.append((low, high))
+        boxes.append(prior_box(cloud))
     return TestSet(ids, out_gnp, out_pf, boxes, dynamics)
 
 

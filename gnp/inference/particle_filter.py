@@ -27,6 +27,15 @@ PREDICT_TOLERANCE = 1e-9
 """Total weight of the particles that predictions may skip (each p is in [0, 1])."""
 
 
+def prior_box(object_cloud: Tensor) -> Box:
+    """The prior of an object's normalised dynamics: its CoM anywhere in the bounding box of
+    its cloud, mass and friction anywhere in [-1, 1]. `object_cloud [..., P, 3]` -> bounds
+    `[..., 5]` (the CoM first, as in θ)."""
+    ones = object_cloud.new_ones((*object_cloud.shape[:-2], 2))
+    return Box(torch.cat([object_cloud.amin(-2), -ones], -1),
+               torch.cat([object_cloud.amax(-2), ones], -1))
+
+
 class DegenerateWeightsWarning(RuntimeWarning):
     """Every particle gave an observation a probability at or below the likelihood floor."""
 

@@ -46,6 +46,12 @@ class TrainConfig(_Strict):
     """Standardise θ by the training objects' mean and std before that NLL, so that the prior
     N(0, I) of q(z | D_0) spans the dynamics as they vary (docs/design.md §5); False = θ as
     normalised in §4 (the CoM's spread is then about a seventh of the prior's)."""
+    synthetic_fraction: float = Field(default=0.0, ge=0, le=1)
+    """Chance that an object of a GNP training batch is replaced by a synthetic one: its
+    geometry and grasps with dynamics drawn from the particle filter's prior and labels drawn
+    from the trained observation model (`gnp.models.synthetic`, docs/design.md §5), so that
+    the dynamics term amortizes the filter's posterior. 0 = the dataset's objects only. Needs
+    dynamics_weight > 0 and the family's observation model trained first."""
     kl_warmup_steps: int = Field(default=0, ge=0)
     """Linear ramp of the KL weight from 0 over this many steps; 0 = off."""
     full_context: tuple[int, int] | None = None
@@ -88,7 +94,8 @@ class TrainConfig(_Strict):
 RUNTIME_TRAIN_FIELDS = frozenset({"accelerator", "devices", "strategy", "num_workers", "threads"})
 """TrainConfig fields that change where and how fast training runs, not the model it gives."""
 GNP_ONLY_TRAIN_FIELDS = frozenset({"kl_weight", "kl_warmup_steps", "partial_context",
-                                   "dynamics_weight", "dynamics_standardise"})
+                                   "dynamics_weight", "dynamics_standardise",
+                                   "synthetic_fraction"})
 """TrainConfig fields of the GNP's loss alone: the observation model is trained without them."""
 
 

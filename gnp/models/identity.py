@@ -20,7 +20,7 @@ Kind = Literal["gnp", "observation"]
 KINDS: tuple[Kind, ...] = ("gnp", "observation")
 RESUMABLE_FIELDS = RUNTIME_TRAIN_FIELDS | {"epochs", "patience"}
 """TrainConfig fields that may differ between a checkpoint and the training that resumes it."""
-LEGACY_TRAIN_VALUES = {"dynamics_standardise": False}
+LEGACY_TRAIN_VALUES = {"dynamics_standardise": False, "synthetic_fraction": 0.0}
 """Train fields added after models were first trained, with the value that trained those models:
 a key leaves such a field out at that value, when the field cannot change the model (no dynamics
 term) and for the observation model (which does not depend on it), so those trainings are still

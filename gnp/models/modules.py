@@ -21,6 +21,7 @@ from torchmetrics.classification import BinaryAccuracy, BinaryAveragePrecision
 from gnp.models.config import ModelConfig, TrainConfig
 from gnp.models.gnp import GNP, Batch, ObservationModel
 from gnp.models.loss import gnp_loss, observation_loss
+from gnp.models.synthetic import SyntheticObjects
 
 _C = TypeVar("_C", bound=BaseModel)
 _CONTEXT_KEYS = ("context_grasps", "context_local", "context_labels")
@@ -67,16 +68,20 @@ class _Module(L.LightningModule):
 
 
 class GNPModule(_Module):
-    """Trains a `GNP` (Eq. 1) with one partial-context size t drawn per batch."""
+    """Trains a `GNP` (Eq. 1) with one partial-context size t drawn per batch, on the batch's
+    objects or, where `synthetic` picks them, on synthetic ones."""
 
     def __init__(
         self,
         model_config: ModelConfig | dict | None = None,
         train_config: TrainConfig | dict | None = None,
         dynamics_stats: tuple[list[float], list[float]] | None = None,
+        synthetic: SyntheticObjects | None = None,
     ):
         super().__init__(model_config, train_config)
         self.save_hyperparameters({"dynamics_stats": dynamics_stats})
+        self.synthetic = synthetic
+        """Relabels training batches (`train.synthetic_fraction`); not part of the checkpoint."""
         self.model = GNP(self.model_config)
         self.val_ap_prior = BinaryAveragePrecision()
         stats = None if dynamics_stats is None else torch.tensor(dynamics_stats)
@@ -99,7 +104,13 @@ class GNPModule(_Module):
         low, high = self.train_config.partial_context or (0, size)
         return shuffled, _randint(min(low, size), min(high, size))
 
+    def on_fit_start(self) -> None:
+        if self.synthetic is not None:
+            self.synthetic.to(self.device)
+
     def training_step(self, batch: Batch, batch_idx: int) -> Tensor:
+        if self.synthetic is not None:
+            batch = self.synthetic(batch)
         shuffled, t = self.sample_context(batch)
         weight = self.kl_weight()
         stats = None if self.dynamics_stats is None else tuple(self.dynamics_stats)

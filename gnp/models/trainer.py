@@ -7,6 +7,7 @@ epoch; `fit` records where the best checkpoint is in `finished.json`.
 
 from __future__ import annotations
 
+import json
 import logging
 import warnings
 from collections.abc import Sequence
@@ -21,8 +22,11 @@ from gnp.config import Config, ConfigError
 from gnp.data.store import write_json
 from gnp.models.config import observation_train_config
 from gnp.models.datamodule import GraspDataModule
-from gnp.models.identity import LEGACY_TRAIN_VALUES, Kind, key_train_fields
+from gnp.data.generate import read_manifest
+from gnp.models.gnp import ObservationModel
+from gnp.models.identity import FINISHED_FILE, LEGACY_TRAIN_VALUES, Kind, default_out, key_train_fields
 from gnp.models.modules import GNPModule, ObservationModule
+from gnp.models.synthetic import SyntheticObjects
 
 log = logging.getLogger(__name__)
 
@@ -32,8 +36,25 @@ def make_module(kind: Kind, cfg: Config, data: GraspDataModule) -> L.LightningMo
     `data` (set up: a GNP standardising θ takes its training objects' mean and std)."""
     if kind == "gnp":
         stats = data.dynamics_stats() if cfg.train.dynamics_standardise else None
-        return GNPModule(cfg.model, cfg.train, stats)
+        synthetic = None
+        if cfg.train.synthetic_fraction > 0:
+            synthetic = SyntheticObjects(trained_observation(cfg, data), cfg.train.synthetic_fraction)
+        return GNPModule(cfg.model, cfg.train, stats, synthetic)
     return ObservationModule(cfg.model, observation_train_config(cfg.train))
+
+
+def trained_observation(cfg: Config, data: GraspDataModule) -> ObservationModel:
+    """The finished observation model of `data`'s family and dataset (its default folder), which
+    synthetic objects are labelled with; `ConfigError` if it has not been trained."""
+    manifest = read_manifest(data.root)
+    out = default_out(cfg, manifest["dataset_hash"], data.family, "observation")
+    finished = out / FINISHED_FILE
+    if not finished.is_file():
+        raise ConfigError(f"train.synthetic_fraction: {cfg.train.synthetic_fraction} labels synthetic "
+                          f"objects with the observation model of family {data.family!r}, which is not "
+                          f"trained yet ({finished} missing): train it first")
+    path = json.loads(finished.read_text())["best_checkpoint"]
+    return ObservationModule.load_from_checkpoint(path, map_location="cpu").model
 
 
 def resume_point(module: L.LightningModule, ckpt_dir: Path) -> Path | None:
