@@ -19,10 +19,10 @@ from lightning.pytorch.callbacks import Callback, EarlyStopping, ModelCheckpoint
 from lightning.pytorch.loggers import MLFlowLogger
 
 from gnp.config import Config, ConfigError
+from gnp.data.generate import read_manifest
 from gnp.data.store import write_json
 from gnp.models.config import observation_train_config
 from gnp.models.datamodule import GraspDataModule
-from gnp.data.generate import read_manifest
 from gnp.models.gnp import ObservationModel
 from gnp.models.identity import FINISHED_FILE, LEGACY_TRAIN_VALUES, Kind, default_out, key_train_fields
 from gnp.models.modules import GNPModule, ObservationModule
