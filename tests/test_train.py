@@ -234,18 +234,18 @@ def test_bad_inputs_fail_before_training(dataset: tuple[Path, str], uri: str,
 
 
 def test_gnp_trains_on_synthetic_objects_of_the_trained_observation_model(
-        dataset: tuple[Path, str], uri: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        dataset: tuple[Path, str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """`train.synthetic_fraction` needs the family's observation model (a clear error before any
     run otherwise), finds it in its default folder, and changes what the GNP learns."""
     monkeypatch.chdir(tmp_path)  # default folders under ./runs
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"  # its own registry: the module's counts versions
     cfg = tiny(epochs=2, synthetic_fraction=1.0)
     client = mlflow.MlflowClient(uri)
-    experiment = client.get_experiment_by_name("tiny-train").experiment_id
-    runs = len(client.search_runs([experiment]))
+    experiment = client.create_experiment("tiny-train")
     with pytest.raises(ConfigError, match=r"train.synthetic_fraction: 1.0 .*observation model of "
                                           r"family 'boxes'.*train it first"):
         train(cfg, dataset[0], "gnp", tracking_uri=uri)
-    assert len(client.search_runs([experiment])) == runs and list(Path("runs").glob("*/boxes-gnp")) == []
+    assert client.search_runs([experiment]) == [] and list(Path("runs").glob("*/boxes-gnp")) == []
     train(cfg, dataset[0], "observation", tracking_uri=uri)
     synthetic = train(cfg, dataset[0], "gnp", tracking_uri=uri)
     real = train(tiny(epochs=2), dataset[0], "gnp", tracking_uri=uri, out_dir=tmp_path / "real")
