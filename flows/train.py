@@ -13,10 +13,8 @@ from prefect import flow, get_run_logger, task
 
 from gnp.config import Config
 from gnp.models import training
-from gnp.models.identity import Kind
+from gnp.models.identity import KINDS, Kind
 from gnp.models.training import TrainResult
-
-TRAIN_ORDER: tuple[Kind, ...] = ("observation", "gnp")
 
 
 @task(name="train-model", task_run_name="train-{family}-{kind}")
@@ -30,7 +28,7 @@ def train_flow(cfg: Config, dataset_root: Path,
                tracking_uri: str | None = None) -> list[TrainResult]:
     """Train both models for every family of `cfg` on the dataset in `dataset_root`."""
     results = [train_task(cfg, Path(dataset_root), fam.name, kind, tracking_uri)
-               for fam in cfg.families for kind in TRAIN_ORDER]
+               for fam in cfg.families for kind in KINDS]
     get_run_logger().info(training.summary(results))
     return results
 

@@ -13,18 +13,20 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Literal
 
-from gnp.config import Config
+from gnp.config import UNHASHED_DEFAULTS, Config
 from gnp.models.config import GNP_ONLY_TRAIN_FIELDS, RUNTIME_TRAIN_FIELDS, TrainConfig
 
 Kind = Literal["gnp", "observation"]
-KINDS: tuple[Kind, ...] = ("gnp", "observation")
+KINDS: tuple[Kind, ...] = ("observation", "gnp")
+"""The kinds of training, in the order the train flow runs them: a GNP trained on synthetic
+objects (`train.synthetic_fraction`) is labelled by the observation model."""
 RESUMABLE_FIELDS = RUNTIME_TRAIN_FIELDS | {"epochs", "patience"}
 """TrainConfig fields that may differ between a checkpoint and the training that resumes it."""
-LEGACY_TRAIN_VALUES = {"dynamics_standardise": False, "synthetic_fraction": 0.0}
+LEGACY_TRAIN_VALUES = {"dynamics_standardise": False, **UNHASHED_DEFAULTS["train"]}
 """Train fields added after models were first trained, with the value that trained those models:
 a key leaves such a field out at that value, when the field cannot change the model (no dynamics
 term) and for the observation model (which does not depend on it), so those trainings are still
-found."""
+found. Fields that config hashes also leave out at their old value come from `UNHASHED_DEFAULTS`."""
 DEFAULT_ROOT = Path("runs")
 CHECKPOINTS = "checkpoints"
 """The folder of a training's Lightning checkpoints (`best-EPOCH.ckpt`, `last.ckpt`)."""
