@@ -9,8 +9,8 @@ from gnp.config import Config, GraspConfig, LabelConfig
 from concurrent.futures import ProcessPoolExecutor
 
 from gnp.data.chunks import label_chunk, make_chunks
-from gnp.data.objects import object_specs
-from gnp.objects import Dynamics, make_box
+from gnp.data.objects import ObjectSpec, geometry_for, object_specs
+from gnp.objects import Dynamics, make_box, sample_dynamics
 from gnp.sim.grasps import GraspError, Grasps, sample_antipodal, sample_grasps
 from gnp.sim.labeller import Labeller
 
@@ -193,6 +193,27 @@ def tiny_config(**label) -> Config:
         "features": {"global_points": 16, "local_points": 8},
         "label": label,
     })
+
+
+def shapenet_object(labeller: Labeller, index: int, n: int) -> Grasps:
+    """Load ShapeNet-style object `index` (train split, first dynamics) as the dataset makes it;
+    returns n of its grasps. Its curved, multi-part shapes are where contact history showed."""
+    cfg = Config.model_validate({"name": "t", "families": [
+        {"name": "shapenet_style", "train_geometries": index + 1, "test_geometries": 0}]})
+    spec = ObjectSpec("shapenet_style", "train", index, 0)
+    geometry = geometry_for(cfg.family("shapenet_style"), spec.geometry_index, cfg.seed)
+    labeller.load(geometry, sample_dynamics(geometry, spec.rng(cfg.seed, 0), cfg.dynamics))
+    return sample_grasps(geometry, n, spec.rng(cfg.seed, 1), cfg.grasps, labeller.collides)
+
+
+def test_a_label_depends_only_on_its_object_and_grasp(labeller):
+    """No contact history leaks from one grasp to the next: the same grasps, labelled again in
+    reverse order after collision checks, give bit-identical outcomes."""
+    grasps = shapenet_object(labeller, 14, 10)
+    first = labeller.label(grasps)[1]
+    labeller.collides(grasps)
+    again = labeller.label(grasps[np.arange(len(grasps))[::-1]])[1]
+    assert first == again[::-1]
 
 
 def test_same_seed_same_labels_across_runs_and_workers():

@@ -26,7 +26,7 @@ from gnp.data.chunks import label_chunk, make_chunks
 from gnp.data.objects import ObjectSpec, object_specs
 from gnp.objects import load_mesh_dir
 
-GENERATOR_VERSION = "1"
+GENERATOR_VERSION = "2"
 """Bump when a change to objects, simulation or features changes what a config produces."""
 
 DEFAULT_ROOT = Path("data")

@@ -24,6 +24,7 @@ one `Labeller` over the same world, its saved states and the same stability test
 
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 from dataclasses import dataclass
@@ -42,13 +43,16 @@ CLOSE_SPEED = 0.1
 """Finger closing speed (m/s)."""
 SETTLE_STEPS = 10
 """Steps the fingers must have been still before closing counts as done."""
-CHECK_EVERY = 5
+CHECK_EVERY = 3
 """Fast mode: steps between early-exit checks while holding."""
+REFERENCE_CHECK_EVERY = 5
+"""Reference mode: steps between samples of the object's motion while holding."""
 HAND_CLOSING_AXIS = np.array([0.0, 1.0, 0.0])
 """The hand sits at the world origin, so world directions are hand directions."""
-MIN_HOLD_STEPS = 15
-"""Fast mode: the earliest step at which a direction may be accepted as holding (1/16 s: a
-slip under 10 m/s² has moved about 2 cm by then, so the steadiness test below sees it)."""
+MIN_HOLD_STEPS = 6
+"""Fast mode: the earliest step at which a direction may be accepted as holding (1/40 s, the
+second check): by then a slip from rest has doubled its speed since the first check, which the
+steadiness test below refuses; most holding directions end here."""
 SETTLE_MARGIN = 0.5
 """Fast mode accepts a direction when even drifting on at its current speed to the end of the
 hold the object would stay within this fraction of both thresholds."""
@@ -57,6 +61,8 @@ START_GAP = 0.002
 closing takes a few steps; it still arrives at the closing speed."""
 COLLISION_TOLERANCE = 5e-4
 """Penetration (m) above which the open gripper counts as colliding with the object."""
+AWAY = (0.0, 0.0, 2.0)
+"""Where the object waits, far from the hand, between grasps."""
 
 
 @dataclass(frozen=True)
@@ -95,8 +101,8 @@ def _settled(speeds: tuple[float, float], prev: tuple[float, float], moved: floa
 
 
 def _rotation_angle_deg(q1: tuple, q2: tuple) -> float:
-    w = abs(float(np.dot(q1, q2)))
-    return float(np.degrees(2.0 * np.arccos(min(1.0, w))))
+    w = abs(sum(a * b for a, b in zip(q1, q2)))
+    return math.degrees(2.0 * math.acos(min(1.0, w)))
 
 
 class Labeller:
@@ -157,7 +163,7 @@ class Labeller:
         pb.setGravity(0, 0, 0, physicsClientId=c)
         self.hand = pb.loadURDF(str(hand_urdf()), useFixedBase=True, physicsClientId=c)
         shape = pb.createCollisionShape(pb.GEOM_MESH, fileName=self._mesh_file, physicsClientId=c)
-        self.body = pb.createMultiBody(self._dynamics.mass, shape, basePosition=[0, 0, 2],
+        self.body = pb.createMultiBody(self._dynamics.mass, shape, basePosition=AWAY,
                                        physicsClientId=c)
         pb.changeDynamics(self.body, -1, lateralFriction=self._dynamics.friction,
                           spinningFriction=0.0, rollingFriction=0.0,
@@ -169,9 +175,14 @@ class Labeller:
 
     def _place(self, grasps: Grasps, i: int, opening: float = FINGER_OPEN) -> None:
         """Restore the initial state, open each finger to `opening` and put the object at grasp
-        i's pose."""
+        i's pose.
+
+        Collision detection runs once in the restored state, with the object far from the hand:
+        `restoreState` keeps Bullet's contact manifolds (and their warm-start impulses) from the
+        grasp before, and that pass drops them, so a label depends on its grasp alone."""
         c = self.client
         pb.restoreState(self._initial_state, physicsClientId=c)
+        pb.performCollisionDetection(physicsClientId=c)
         hand_rot, hand_pos = hand_in_object(grasps.rotation()[i : i + 1], grasps.center[i : i + 1])
         r_wo = hand_rot[0].T
         t_wo = -r_wo @ hand_pos[0]
@@ -200,8 +211,8 @@ class Labeller:
         still = 0
         for _ in range(max_steps):
             pb.stepSimulation(physicsClientId=c)
-            v = [pb.getJointState(self.hand, j, physicsClientId=c)[1] for j in (0, 1)]
-            still = still + 1 if max(abs(v[0]), abs(v[1])) < 1e-3 else 0
+            (_, v0, *_), (_, v1, *_) = pb.getJointStates(self.hand, (0, 1), physicsClientId=c)
+            still = still + 1 if max(abs(v0), abs(v1)) < 1e-3 else 0
             if still >= SETTLE_STEPS:
                 break
 
@@ -214,21 +225,22 @@ class Labeller:
         c, cfg = self.client, self.cfg
         pb.setGravity(*(cfg.acceleration * direction).tolist(), physicsClientId=c)
         max_t = max_r = 0.0
-        p0, q0 = np.asarray(start[0]), start[1]
+        p0, q0 = start
         prev_speeds = None
+        every = CHECK_EVERY if early_exit else REFERENCE_CHECK_EVERY
         for k in range(1, steps + 1):
             pb.stepSimulation(physicsClientId=c)
-            if k % CHECK_EVERY and k != steps:
+            if k % every and k != steps:
                 continue
             pos, orn = pb.getBasePositionAndOrientation(self.body, physicsClientId=c)
-            max_t = max(max_t, float(np.linalg.norm(np.asarray(pos) - p0)))
+            max_t = max(max_t, math.dist(pos, p0))
             max_r = max(max_r, _rotation_angle_deg(q0, orn))
             if not early_exit:
                 continue
             if self._moved_too_far(max_t, max_r):
                 break
             lin, ang = pb.getBaseVelocity(self.body, physicsClientId=c)
-            speeds = (float(np.linalg.norm(lin)), float(np.degrees(np.linalg.norm(ang))))
+            speeds = (math.hypot(*lin), math.degrees(math.hypot(*ang)))
             if k >= MIN_HOLD_STEPS and prev_speeds is not None and _settled(
                     speeds, prev_speeds, max_t, max_r, (steps - k) * DT, cfg.max_translation,
                     self._max_rotation):
@@ -243,7 +255,9 @@ class Labeller:
         The load of direction d is m·a·d at the CoM; its torque about the closing axis (the
         torsion that the finger pads resist by friction alone) is what makes a grasp away from
         the CoM fail, so the riskiest direction is tried first and a failing grasp exits early.
-        Each direction starts from the same closed state, so the order never changes a label.
+        Each direction starts from the same saved closed state (Bullet's contact cache, which
+        `restoreState` leaves as the direction before left it, aside), so the order hardly
+        changes a label; it is fixed, so labels are deterministic.
         """
         com, _ = pb.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
         lever = np.asarray(com) - np.array([0.0, 0.0, PAD_DEPTH])
