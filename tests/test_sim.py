@@ -9,7 +9,7 @@ from gnp.config import Config, GraspConfig, LabelConfig
 from concurrent.futures import ProcessPoolExecutor
 
 from gnp.data.chunks import label_chunk, make_chunks
-from gnp.data.objects import ObjectSpec, geometry_for, object_specs
+from gnp.data.objects import STREAM_DYNAMICS, STREAM_GRASPS, ObjectSpec, geometry_for, object_specs
 from gnp.objects import Dynamics, make_box, sample_dynamics
 from gnp.sim.grasps import GraspError, Grasps, sample_antipodal, sample_grasps
 from gnp.sim.labeller import Labeller
@@ -202,8 +202,9 @@ def shapenet_object(labeller: Labeller, index: int, n: int) -> Grasps:
         {"name": "shapenet_style", "train_geometries": index + 1, "test_geometries": 0}]})
     spec = ObjectSpec("shapenet_style", "train", index, 0)
     geometry = geometry_for(cfg.family("shapenet_style"), spec.geometry_index, cfg.seed)
-    labeller.load(geometry, sample_dynamics(geometry, spec.rng(cfg.seed, 0), cfg.dynamics))
-    return sample_grasps(geometry, n, spec.rng(cfg.seed, 1), cfg.grasps, labeller.collides)
+    labeller.load(geometry, sample_dynamics(geometry, spec.rng(cfg.seed, STREAM_DYNAMICS), cfg.dynamics))
+    return sample_grasps(geometry, n, spec.rng(cfg.seed, STREAM_GRASPS), cfg.grasps,
+                         labeller.collides)
 
 
 def test_a_label_depends_only_on_its_object_and_grasp(labeller):

@@ -20,7 +20,7 @@ import numpy as np
 import pybullet_data
 
 from gnp.config import Config
-from gnp.data.objects import ObjectSpec, geometry_for, usable_geometries
+from gnp.data.objects import STREAM_DYNAMICS, STREAM_GRASPS, ObjectSpec, geometry_for, usable_geometries
 from gnp.objects import sample_dynamics
 from gnp.sim.grasps import GraspError, sample_grasps
 from gnp.sim.labeller import Labeller
@@ -61,12 +61,13 @@ def _bench(cfg: Config, family: str, n_grasps: int, per_object: int, seed: int, 
         spec = ObjectSpec(family, "train", index, 0)
         index += 1
         geometry = geometry_for(cfg.family(family), spec.geometry_index, seed)
-        dynamics = sample_dynamics(geometry, spec.rng(seed, 0), cfg.dynamics)
+        dynamics = sample_dynamics(geometry, spec.rng(seed, STREAM_DYNAMICS), cfg.dynamics)
         fast.load(geometry, dynamics)
         ref.load(geometry, dynamics)
         want = min(per_object, n_grasps - sum(len(y) for y in y_fast))
         try:
-            grasps = sample_grasps(geometry, want, spec.rng(seed, 1), cfg.grasps, fast.collides)
+            grasps = sample_grasps(geometry, want, spec.rng(seed, STREAM_GRASPS), cfg.grasps,
+                                   fast.collides)
         except GraspError:
             continue
         for name, labeller, out in (("fast", fast, y_fast), ("reference", ref, y_ref)):
