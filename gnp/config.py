@@ -213,7 +213,8 @@ RUNTIME_FIELDS: dict[str, object] = {"runner": True, "objects_per_chunk": True,
 """Fields that change how or where work runs, never what it produces: left out of hashes."""
 
 
-UNHASHED_DEFAULTS: dict[str, dict[str, object]] = {"train": {"synthetic_fraction": 0.0}}
+UNHASHED_DEFAULTS: dict[str, dict[str, object]] = {
+    "train": {"synthetic_fraction": 0.0, "from_observation": "no"}}
 """Fields added after sweeps were published, left out of the hash at these values (their
 defaults, what those sweeps ran), so that every earlier config keeps its hash and sweep ID."""
 
@@ -263,6 +264,10 @@ class Config(_Strict):
         if self.train.synthetic_fraction > 0 and self.train.dynamics_weight == 0:
             raise ValueError("train.synthetic_fraction: synthetic objects train the dynamics term, "
                              "so they need train.dynamics_weight > 0")
+        if self.train.from_observation != "no" and self.train.dynamics_weight == 0:
+            raise ValueError("train.from_observation: the decoder reads the latent as the dynamics, "
+                             "which only the dynamics term teaches the encoder: needs "
+                             "train.dynamics_weight > 0")
         if self.train.dynamics_weight > 0 and self.model.latent_dim < self.model.dynamics_dim:
             raise ValueError(f"train.dynamics_weight: needs model.latent_dim >= "
                              f"{self.model.dynamics_dim} (the dynamics it supervises), got "

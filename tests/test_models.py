@@ -16,7 +16,7 @@ from gnp.inference.models import GNPModel, ObservationLikelihood
 from gnp.models import datamodule
 from gnp.models.config import DYNAMICS_DIM, GRASP_DIM, ModelConfig, TrainConfig
 from gnp.models.export import GNPPredictor, ObservationPredictor
-from gnp.models.gnp import GNP, ObservationModel
+from gnp.models.gnp import GNP, ObservationModel, init_from_observation
 from gnp.models.loss import dynamics_nll, gnp_loss, observation_loss
 from gnp.models.modules import GNPModule, ObservationModule
 
@@ -135,6 +135,28 @@ def test_gnp_and_observation_model_shapes() -> None:
     obs = ObservationModel(TINY)
     emb = obs.embed(batch["object_cloud"], batch["target_grasps"], batch["target_local"])
     assert obs.logits(emb, torch.randn(2, 11, DYNAMICS_DIM)).shape == (2, 11, 4)
+
+
+def test_a_gnp_started_from_the_observation_model_predicts_as_it_does() -> None:
+    """`init_from_observation`: p(y | grasp, z) of the GNP is the observation model's at
+    θ = mean + std · z[:5], the extra latent dims ignored; the encoder is left alone."""
+    torch.manual_seed(0)
+    batch = random_batch(b=3, m=7)
+    obs = ObservationModel(TINY)
+    gnp = GNP(TINY.model_copy(update={"latent_dim": DYNAMICS_DIM + 2}))
+    encoder = {k: v.clone() for k, v in gnp.encoder.state_dict().items()}
+    mean, std = torch.randn(DYNAMICS_DIM), torch.rand(DYNAMICS_DIM) + 0.5
+    init_from_observation(gnp, obs, (mean, std))
+    z = torch.randn(3, 5, DYNAMICS_DIM + 2)
+    with torch.no_grad():
+        ours = gnp.logits(gnp.embed(batch["object_cloud"], batch["target_grasps"],
+                                    batch["target_local"]), z)
+        theirs = obs.logits(obs.embed(batch["object_cloud"], batch["target_grasps"],
+                                      batch["target_local"]), mean + std * z[..., :DYNAMICS_DIM])
+    torch.testing.assert_close(ours, theirs, rtol=1e-5, atol=1e-5)
+    assert all(torch.equal(v, encoder[k]) for k, v in gnp.encoder.state_dict().items())
+    with pytest.raises(ValueError, match="latent_dim 3 < the observation model's 5"):
+        init_from_observation(GNP(TINY.model_copy(update={"latent_dim": 3})), obs)
 
 
 def test_training_and_inference_paths_see_the_same_grasps() -> None:

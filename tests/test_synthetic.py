@@ -78,3 +78,17 @@ def test_synthetic_fraction_validates_and_leaves_earlier_identities_alone() -> N
     assert train_key(cfg, "d", "observation") == train_key(on, "d", "observation")
     with pytest.raises(ValueError, match="train.synthetic_fraction.*dynamics_weight"):
         Config.model_validate(base | {"train": {"synthetic_fraction": 0.5, "dynamics_weight": 0.0}})
+
+
+def test_from_observation_validates_and_leaves_earlier_identities_alone() -> None:
+    base = {"name": "s", "families": [{"name": "boxes", "train_geometries": 1, "test_geometries": 0}]}
+    cfg = Config.model_validate(base)
+    explicit = Config.model_validate(base | {"train": {"from_observation": "no"}})
+    frozen = Config.model_validate(base | {"train": {"from_observation": "frozen"}})
+    assert cfg.hash() == explicit.hash() != frozen.hash()
+    assert train_key(cfg, "d") != train_key(frozen, "d")
+    assert train_key(cfg, "d", "observation") == train_key(frozen, "d", "observation")
+    with pytest.raises(ValueError, match="train.from_observation.*dynamics_weight > 0"):
+        Config.model_validate(base | {"train": {"from_observation": "init", "dynamics_weight": 0.0}})
+    with pytest.raises(ValueError, match="from_observation"):
+        Config.model_validate(base | {"train": {"from_observation": "yes"}})

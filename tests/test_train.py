@@ -236,7 +236,9 @@ def test_bad_inputs_fail_before_training(dataset: tuple[Path, str], uri: str,
 def test_gnp_trains_on_synthetic_objects_of_the_trained_observation_model(
         dataset: tuple[Path, str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """`train.synthetic_fraction` needs the family's observation model (a clear error before any
-    run otherwise), finds it in its default folder, and changes what the GNP learns."""
+    run otherwise), finds it in its default folder, and changes what the GNP learns; with
+    `train.from_observation: frozen` the GNP keeps that model's embedder and decoder and trains
+    its encoder alone."""
     monkeypatch.chdir(tmp_path)  # default folders under ./runs
     uri = f"sqlite:///{tmp_path / 'mlflow.db'}"  # its own registry: the module's counts versions
     cfg = tiny(epochs=2, synthetic_fraction=1.0)
@@ -253,6 +255,20 @@ def test_gnp_trains_on_synthetic_objects_of_the_trained_observation_model(
                for r in (synthetic, real)]
     assert synthetic.epochs == 2
     assert any(not torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
+
+    frozen = train(tiny(epochs=1, from_observation="frozen"), dataset[0], "gnp", tracking_uri=uri)
+    gnp = GNPModule.load_from_checkpoint(frozen.best_checkpoint).model
+    observation = ObservationModule.load_from_checkpoint(
+        train(cfg, dataset[0], "observation", tracking_uri=uri).best_checkpoint).model
+    assert all(torch.equal(v, observation.embedder.state_dict()[k])
+               for k, v in gnp.embedder.state_dict().items())
+    assert all(torch.equal(v, observation.decoder.rest.state_dict()[k])
+               for k, v in gnp.decoder.rest.state_dict().items())
+    mean, std = torch.load(frozen.best_checkpoint, weights_only=False)["hyper_parameters"]["dynamics_stats"]
+    w = observation.decoder.latent_layer.weight
+    torch.testing.assert_close(gnp.decoder.latent_layer.weight, w * torch.tensor(std))
+    torch.testing.assert_close(gnp.decoder.grasp_layer.bias,
+                               observation.decoder.grasp_layer.bias + w @ torch.tensor(mean))
 
 
 def test_cli_trains_both_models_with_the_flow(prefect_harness, dataset: tuple[Path, str],

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt, model_validator
 
 GRASP_DIM = 13
@@ -52,6 +54,13 @@ class TrainConfig(_Strict):
     from the trained observation model (`gnp.models.synthetic`, docs/design.md §5), so that
     the dynamics term amortizes the filter's posterior. 0 = the dataset's objects only. Needs
     dynamics_weight > 0 and the family's observation model trained first."""
+    from_observation: Literal["no", "init", "frozen"] = "no"
+    """The GNP's embedder and decoder from the trained observation model, its latent read as the
+    standardised dynamics (`gnp.models.gnp.init_from_observation`, docs/design.md §5): "no" =
+    the paper's random initialisation; "init" = start there and train everything; "frozen" =
+    keep them there and train the encoder alone, so that the GNP is an amortized posterior of the
+    particle filter's own model. Needs dynamics_weight > 0 and the family's observation model
+    trained first."""
     kl_warmup_steps: int = Field(default=0, ge=0)
     """Linear ramp of the KL weight from 0 over this many steps; 0 = off."""
     full_context: tuple[int, int] | None = None
@@ -95,7 +104,7 @@ RUNTIME_TRAIN_FIELDS = frozenset({"accelerator", "devices", "strategy", "num_wor
 """TrainConfig fields that change where and how fast training runs, not the model it gives."""
 GNP_ONLY_TRAIN_FIELDS = frozenset({"kl_weight", "kl_warmup_steps", "partial_context",
                                    "dynamics_weight", "dynamics_standardise",
-                                   "synthetic_fraction"})
+                                   "synthetic_fraction", "from_observation"})
 """TrainConfig fields of the GNP's loss alone: the observation model is trained without them."""
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+import torch
 from torch import Tensor, nn
 
 from gnp.models.components.decoder import Decoder
@@ -75,3 +76,27 @@ class ObservationModel(_GraspClassifier):
     def __init__(self, config: ModelConfig | None = None):
         config = config or ModelConfig()
         super().__init__(config, config.dynamics_dim)
+
+
+@torch.no_grad()
+def init_from_observation(gnp: GNP, observation: ObservationModel,
+                          dynamics_stats: tuple[Tensor, Tensor] | None = None) -> GNP:
+    """Start `gnp` as the observation model read through its latent (docs/design.md §5, "warm
+    start"): embedder and decoder take the observation model's weights, and the decoder's latent
+    layer maps z to θ = mean + std · z[:5] (the standardisation of the dynamics term; identity
+    without `dynamics_stats`), the other latent dims to nothing. Before training,
+    p(y | grasp, z) = p_obs(y | grasp, θ(z)) exactly; the encoder keeps its own initialisation.
+    """
+    d = observation.decoder.latent_dim
+    if gnp.decoder.latent_dim < d:
+        raise ValueError(f"latent_dim {gnp.decoder.latent_dim} < the observation model's {d} dynamics")
+    gnp.embedder.load_state_dict(observation.embedder.state_dict())
+    src, dst = observation.decoder, gnp.decoder
+    dst.grasp_layer.load_state_dict(src.grasp_layer.state_dict())
+    dst.rest.load_state_dict(src.rest.state_dict())
+    w = src.latent_layer.weight
+    mean, std = dynamics_stats if dynamics_stats is not None else (torch.zeros(d), torch.ones(d))
+    dst.latent_layer.weight.zero_()
+    dst.latent_layer.weight[:, :d] = w * std.to(w)
+    dst.grasp_layer.bias += w @ mean.to(w)
+    return gnp

@@ -23,7 +23,7 @@ from gnp.data.generate import read_manifest
 from gnp.data.store import write_json
 from gnp.models.config import observation_train_config
 from gnp.models.datamodule import GraspDataModule
-from gnp.models.gnp import ObservationModel
+from gnp.models.gnp import ObservationModel, init_from_observation
 from gnp.models.identity import FINISHED_FILE, LEGACY_TRAIN_VALUES, Kind, default_out, key_train_fields
 from gnp.models.modules import GNPModule, ObservationModule
 from gnp.models.synthetic import SyntheticObjects
@@ -36,22 +36,34 @@ def make_module(kind: Kind, cfg: Config, data: GraspDataModule) -> L.LightningMo
     `data` (set up: a GNP standardising θ takes its training objects' mean and std)."""
     if kind == "gnp":
         stats = data.dynamics_stats() if cfg.train.dynamics_standardise else None
+        needs_observation = cfg.train.synthetic_fraction > 0 or cfg.train.from_observation != "no"
+        observation = trained_observation(cfg, data) if needs_observation else None
         synthetic = None
         if cfg.train.synthetic_fraction > 0:
-            synthetic = SyntheticObjects(trained_observation(cfg, data), cfg.train.synthetic_fraction)
-        return GNPModule(cfg.model, cfg.train, stats, synthetic)
+            synthetic = SyntheticObjects(observation, cfg.train.synthetic_fraction)
+        module = GNPModule(cfg.model, cfg.train, stats, synthetic)
+        if cfg.train.from_observation != "no":
+            init_from_observation(module.model, observation,
+                                  None if stats is None else tuple(map(torch.tensor, stats)))
+        if cfg.train.from_observation == "frozen":
+            module.model.embedder.requires_grad_(False)
+            module.model.decoder.requires_grad_(False)
+        return module
     return ObservationModule(cfg.model, observation_train_config(cfg.train))
 
 
 def trained_observation(cfg: Config, data: GraspDataModule) -> ObservationModel:
     """The finished observation model of `data`'s family and dataset (its default folder), which
-    synthetic objects are labelled with; `ConfigError` if it has not been trained."""
+    synthetic objects are labelled with and a warm start begins from; `ConfigError` naming the
+    field that asked for it if it has not been trained."""
     manifest = read_manifest(data.root)
     out = default_out(cfg, manifest["dataset_hash"], data.family, "observation")
     finished = out / FINISHED_FILE
     if not finished.is_file():
-        raise ConfigError(f"train.synthetic_fraction: {cfg.train.synthetic_fraction} labels synthetic "
-                          f"objects with the observation model of family {data.family!r}, which is not "
+        why = (f"train.synthetic_fraction: {cfg.train.synthetic_fraction} labels synthetic objects"
+               if cfg.train.synthetic_fraction > 0
+               else f"train.from_observation: {cfg.train.from_observation!r} starts the GNP")
+        raise ConfigError(f"{why} with the observation model of family {data.family!r}, which is not "
                           f"trained yet ({finished} missing): train it first")
     path = json.loads(finished.read_text())["best_checkpoint"]
     return ObservationModule.load_from_checkpoint(path, map_location="cpu").model
