@@ -152,6 +152,10 @@ class EvaluationConfig(_Strict):
     steps: tuple[int, ...] = tuple(range(26))
     """Steps (adaptation grasps so far) at which beliefs are scored; a CPU config may thin them."""
     pool_size: int = Field(default=20, ge=1)
+    gnp_samples: int = Field(default=32, ge=1)
+    """Latent draws z ~ q(z | D) in the GNP's Monte-Carlo predictive of the evaluation grasps
+    (docs/design.md §6); at 32, redrawing them moves a sweep's median AP by up to about 0.03.
+    Information gain keeps its own 32 draws."""
     max_objects: int | None = Field(default=None, ge=1)
     """Evaluate only the first test objects (CPU configs); None = all."""
     strategies: tuple[Literal["random", "ig"], ...] = ("random", "ig")
@@ -214,7 +218,8 @@ RUNTIME_FIELDS: dict[str, object] = {"runner": True, "objects_per_chunk": True,
 
 
 UNHASHED_DEFAULTS: dict[str, dict[str, object]] = {
-    "train": {"synthetic_fraction": 0.0, "from_observation": "no"}}
+    "train": {"synthetic_fraction": 0.0, "from_observation": "no"},
+    "evaluation": {"gnp_samples": 32}}
 """Fields added after sweeps were published, left out of the hash at these values (their
 defaults, what those sweeps ran), so that every earlier config keeps its hash and sweep ID."""
 
