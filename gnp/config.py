@@ -154,8 +154,11 @@ class EvaluationConfig(_Strict):
     pool_size: int = Field(default=20, ge=1)
     gnp_samples: int = Field(default=32, ge=1)
     """Latent draws z ~ q(z | D) in the GNP's Monte-Carlo predictive of the evaluation grasps
-    (docs/design.md §6); at 32, redrawing them moves a sweep's median AP by up to about 0.03.
+    (docs/design.md §6); at 32, redrawing them moved a sweep's median AP by up to 0.035.
     Information gain keeps its own 32 draws."""
+    gnp_refine_steps: int = Field(default=0, ge=0)
+    """Gradient steps refining the GNP's q(z | D) on the ELBO of the history after each update
+    (`gnp.inference.refine`, docs/design.md §6); 0 = the encoder's posterior alone, the paper's."""
     max_objects: int | None = Field(default=None, ge=1)
     """Evaluate only the first test objects (CPU configs); None = all."""
     strategies: tuple[Literal["random", "ig"], ...] = ("random", "ig")
@@ -219,7 +222,7 @@ RUNTIME_FIELDS: dict[str, object] = {"runner": True, "objects_per_chunk": True,
 
 UNHASHED_DEFAULTS: dict[str, dict[str, object]] = {
     "train": {"synthetic_fraction": 0.0, "from_observation": "no"},
-    "evaluation": {"gnp_samples": 32}}
+    "evaluation": {"gnp_samples": 32, "gnp_refine_steps": 0}}
 """Fields added after sweeps were published, left out of the hash at these values (their
 defaults, what those sweeps ran), so that every earlier config keeps its hash and sweep ID."""
 

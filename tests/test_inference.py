@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 import warnings
 
@@ -244,6 +245,36 @@ def test_trained_gnp_approaches_the_exact_predictive(trained_gnp):
     assert sum(errors) / len(errors) < 0.1, errors
 
 
+def test_refining_the_posterior_recovers_what_a_poor_encoder_misses(trained_gnp):
+    """`refine_steps`: gradient steps on the ELBO of the history move q(z | D) towards the
+    posterior the decoder implies, so a GNP whose encoder was reset to random weights predicts
+    close to the grid-exact predictive again; with 0 steps the belief is the encoder's alone."""
+    poor = copy.deepcopy(trained_gnp)
+    torch.manual_seed(1)
+    for layer in (*poor.encoder, poor.mu):
+        if isinstance(layer, torch.nn.Linear):
+            layer.reset_parameters()
+    errors = {0: [], 100: []}
+    g = torch.Generator().manual_seed(123)
+    for task in range(5):
+        _, x, y = TASK.simulate(1, 20, g)
+        x, y = x[0] * X_SCALE, y[0]
+        x_test = torch.randn(100, 2, generator=g) * X_SCALE
+        grid = Grid(TASK, 201)
+        grid.update(x, y)
+        for steps, error in errors.items():
+            belief = AmortizedBelief(poor, n_samples=256, seed=task, refine_steps=steps)
+            for i in range(0, 20, 5):
+                belief.update(x[i : i + 5], y[i : i + 5])
+            error.append(float((belief.predict(x_test).double() - grid.predict(x_test)).abs().mean()))
+    plain, refined = (sum(e) / len(e) for e in errors.values())
+    assert refined < 0.1 and refined < plain / 2, errors
+    unrefined = AmortizedBelief(poor, seed=0)
+    unrefined.update(x, y)
+    mu, sigma = poor.head(poor.pool(poor.point_features(x, y)))
+    assert torch.equal(unrefined.posterior()[0], mu) and torch.equal(unrefined.posterior()[1], sigma)
+
+
 # --- bad input ----------------------------------------------------------------------------------
 
 def beliefs():
@@ -284,3 +315,5 @@ def test_bad_configuration_is_rejected():
         ParticleFilter(TASK, LOW, HIGH, 10, kernel="hmc")
     with pytest.raises(ValueError, match="method"):
         AmortizedBelief(ToyGNP(), method="exact")
+    with pytest.raises(ValueError, match="refine_steps"):
+        AmortizedBelief(ToyGNP(), refine_steps=-1)

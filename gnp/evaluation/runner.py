@@ -100,18 +100,19 @@ def prepare(root, gnp: GNP, observation: ObservationModel, max_objects: int | No
 
 def run(point: Point, tests: TestSet, gnp: GNP, observation: ObservationModel, steps: set[int],
         n_steps: int, pool_size: int, seed: int, force_range: tuple[float, float],
-        replays: dict[str, list[int]] | None = None, gnp_samples: int = 32
-        ) -> tuple[pd.DataFrame, dict[str, list[int]]]:
+        replays: dict[str, list[int]] | None = None, gnp_samples: int = 32,
+        gnp_refine_steps: int = 0) -> tuple[pd.DataFrame, dict[str, list[int]]]:
     """Per-object, per-step records of one point, and the grasps each object acquired;
     `force_range` is the dataset's `grasps.force`, the min-force task's reward range;
-    `gnp_samples` the GNP belief's latent draws per prediction."""
+    `gnp_samples` and `gnp_refine_steps` configure the GNP belief (`AmortizedBelief`)."""
     rows, acquired = [], {}
     likelihood = ObservationLikelihood(observation)
     model = GNPModel(gnp)
     for i, object_id in enumerate(tests.object_ids):
         object_seed = int(np.random.SeedSequence([seed, i]).generate_state(1)[0])
         if point.belief == "gnp":
-            belief = AmortizedBelief(model, n_samples=gnp_samples, seed=object_seed)
+            belief = AmortizedBelief(model, n_samples=gnp_samples, seed=object_seed,
+                                     refine_steps=gnp_refine_steps)
             obj = tests.gnp[i]
         else:
             low, high = tests.prior_boxes[i]

@@ -13,6 +13,7 @@ import torch
 from torch import Tensor
 
 from gnp.inference.belief import AmortizedModel, Belief, check_grasps, check_labels
+from gnp.inference.refine import refine
 
 PREDICT_METHODS = ("mc", "mean")
 
@@ -27,16 +28,22 @@ class AmortizedBelief(Belief):
     """q(z | D) from an amortized model; predictions integrate the decoder over z.
 
     `predict` averages p over `n_samples` draws of z ("mc"), or takes p at the posterior mean
-    ("mean", deterministic).
+    ("mean", deterministic). With `refine_steps` > 0, each update then refines q by that many
+    gradient steps on the ELBO of the whole history (`gnp.inference.refine`); the pooled features,
+    hence information gain's hypothetical posteriors, stay the encoder's.
     """
 
     def __init__(
-        self, model: AmortizedModel, n_samples: int = 32, method: str = "mc", seed: int = 0
+        self, model: AmortizedModel, n_samples: int = 32, method: str = "mc", seed: int = 0,
+        refine_steps: int = 0,
     ):
         if method not in PREDICT_METHODS:
             raise ValueError(f"method must be one of {PREDICT_METHODS}, got {method!r}")
         if n_samples < 1:
             raise ValueError(f"n_samples must be at least 1, got {n_samples}")
+        if refine_steps < 0:
+            raise ValueError(f"refine_steps must be at least 0, got {refine_steps}")
+        self.refine_steps = refine_steps
         self.model = model
         self.n_samples = n_samples
         self.method = method
@@ -49,19 +56,25 @@ class AmortizedBelief(Belief):
         self.pooled: Tensor | None = None
         self.n_observed = 0
         self._dx: int | None = None
+        self._history: list[tuple[Tensor, Tensor]] = []
         self._mu, self._sigma = self.model.prior(())
 
-    @torch.inference_mode()
     def update(self, grasps: Tensor, labels: Tensor) -> None:
         n = self.validate(grasps)
         labels = check_labels(labels, n).to(grasps.dtype)
-        new = self.model.pool(self.model.point_features(grasps, labels))
-        if self.pooled is not None:
-            new = self.model.extend(self.pooled, new.unsqueeze(-2)).squeeze(-2)
+        with torch.inference_mode():
+            new = self.model.pool(self.model.point_features(grasps, labels))
+            if self.pooled is not None:
+                new = self.model.extend(self.pooled, new.unsqueeze(-2)).squeeze(-2)
+            self._mu, self._sigma = self.model.head(new)
         self.pooled = new
         self.n_observed += n
         self._dx = grasps.shape[1]
-        self._mu, self._sigma = self.model.head(new)
+        if self.refine_steps:
+            self._history.append((grasps.detach(), labels.detach()))
+            history = [torch.cat(parts) for parts in zip(*self._history)]
+            self._mu, self._sigma = refine(self.model, *history, self._mu, self._sigma,
+                                           self.refine_steps, self.generator)
 
     def posterior(self) -> tuple[Tensor, Tensor]:
         """`(mu, sigma)` `[d]` of q(z | D) for the whole history (the prior when it is empty)."""
