@@ -228,20 +228,26 @@ def trained_gnp() -> ToyGNP:
     return train(ToyGNP(width=32), TASK, steps=1500, generator=torch.Generator().manual_seed(0))
 
 
-def test_trained_gnp_approaches_the_exact_predictive(trained_gnp):
-    """After 20 observations the GNP's predictive is close to the grid-exact one."""
-    errors = []
-    g = torch.Generator().manual_seed(123)
-    for task in range(10):
+def toy_tasks(n: int, seed: int = 123):
+    """`n` toy tasks of 20 observations each: `(x, y, x_test, grid-exact predictive of x_test)`."""
+    g = torch.Generator().manual_seed(seed)
+    for _ in range(n):
         _, x, y = TASK.simulate(1, 20, g)
         x, y = x[0] * X_SCALE, y[0]
         x_test = torch.randn(100, 2, generator=g) * X_SCALE
         grid = Grid(TASK, 201)
         grid.update(x, y)
+        yield x, y, x_test, grid.predict(x_test)
+
+
+def test_trained_gnp_approaches_the_exact_predictive(trained_gnp):
+    """After 20 observations the GNP's predictive is close to the grid-exact one."""
+    errors = []
+    for task, (x, y, x_test, exact) in enumerate(toy_tasks(10)):
         belief = AmortizedBelief(trained_gnp, n_samples=256, seed=task)
         for i in range(20):
             belief.update(x[i : i + 1], y[i : i + 1])
-        errors.append(float((belief.predict(x_test).double() - grid.predict(x_test)).abs().mean()))
+        errors.append(float((belief.predict(x_test).double() - exact).abs().mean()))
     assert sum(errors) / len(errors) < 0.1, errors
 
 
@@ -255,18 +261,12 @@ def test_refining_the_posterior_recovers_what_a_poor_encoder_misses(trained_gnp)
         if isinstance(layer, torch.nn.Linear):
             layer.reset_parameters()
     errors = {0: [], 100: []}
-    g = torch.Generator().manual_seed(123)
-    for task in range(5):
-        _, x, y = TASK.simulate(1, 20, g)
-        x, y = x[0] * X_SCALE, y[0]
-        x_test = torch.randn(100, 2, generator=g) * X_SCALE
-        grid = Grid(TASK, 201)
-        grid.update(x, y)
+    for task, (x, y, x_test, exact) in enumerate(toy_tasks(5)):
         for steps, error in errors.items():
             belief = AmortizedBelief(poor, n_samples=256, seed=task, refine_steps=steps)
             for i in range(0, 20, 5):
                 belief.update(x[i : i + 5], y[i : i + 5])
-            error.append(float((belief.predict(x_test).double() - grid.predict(x_test)).abs().mean()))
+            error.append(float((belief.predict(x_test).double() - exact).abs().mean()))
     plain, refined = (sum(e) / len(e) for e in errors.values())
     assert refined < 0.1 and refined < plain / 2, errors
     unrefined = AmortizedBelief(poor, seed=0)
