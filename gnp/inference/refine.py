@@ -3,7 +3,8 @@ encoder's posterior (docs/design.md §6, "refined posterior").
 
 One encoder pass gives q(z | D) for any history, at the price of an amortization gap: the
 encoder's q is not the best Gaussian for this D. Refining its mean and log σ with Adam on
-E_q[log p(D | z)] − KL(q ‖ N(0, I)) — the decoder as the likelihood, the GNP's prior — moves q
+E_q[log p(D | z)] − KL(q ‖ q(z | D_0)) — the decoder as the likelihood, the model's prior (N(0, I)
+for the GNP) — moves q
 towards the posterior the decoder itself implies, which is what a particle filter computes with
 its model (Kim et al. 2018, "Semi-amortized variational autoencoders").
 """
@@ -13,6 +14,7 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 from torch import Tensor
+from torch.distributions import Normal, kl_divergence
 
 from gnp.inference.belief import AmortizedModel
 
@@ -31,14 +33,14 @@ def refine(model: AmortizedModel, grasps: Tensor, labels: Tensor, mu: Tensor, si
     log_sigma = sigma.detach().log().requires_grad_(True)
     optimizer = torch.optim.Adam([mu, log_sigma], lr=LR)
     labels = labels.to(grasps.dtype)
+    prior = Normal(*model.prior(()))
     with torch.enable_grad():
         for _ in range(steps):
             eps = torch.randn(SAMPLES, mu.shape[-1], generator=generator, dtype=mu.dtype)
             logits = model.logits(grasps, mu + log_sigma.exp() * eps)
             nll = F.binary_cross_entropy_with_logits(
                 logits, labels.expand_as(logits), reduction="sum") / SAMPLES
-            kl = 0.5 * (mu.square() + (2 * log_sigma).exp() - 2 * log_sigma - 1).sum()
-            optimizer.zero_grad(set_to_none=True)
+            kl = kl_divergence(Normal(mu, log_sigma.exp()), prior).sum()
             mu.grad, log_sigma.grad = torch.autograd.grad(nll + kl, [mu, log_sigma])
             optimizer.step()
     return mu.detach(), log_sigma.detach().exp()

@@ -43,8 +43,8 @@ def make_module(kind: Kind, cfg: Config, data: GraspDataModule) -> L.LightningMo
             synthetic = SyntheticObjects(observation, cfg.train.synthetic_fraction)
         module = GNPModule(cfg.model, cfg.train, stats, synthetic)
         if cfg.train.from_observation != "no":
-            init_from_observation(module.model, observation,
-                                  None if stats is None else tuple(map(torch.tensor, stats)))
+            init_from_observation(module.model, observation, None if module.dynamics_stats is None
+                                  else tuple(module.dynamics_stats))
         if cfg.train.from_observation == "frozen":
             module.model.embedder.requires_grad_(False)
             module.model.decoder.requires_grad_(False)
