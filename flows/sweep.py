@@ -9,7 +9,8 @@ made before any point runs so that a tracking store that cannot be used fails th
 and one child run per point and planner (stage `evaluate`, the params and step metrics of
 docs/design.md §9, per-object parquet, the dataset and the model version as inputs, start and
 end the evaluation's own), also skipped on a rerun when already logged. The reference levels,
-the Fig. 10 demo, the figures and the MLflow logging (`gnp.evaluation.mlflow_runs`) are tasks
+the GNP's paired gap to each filter that replayed its grasps (`gnp.evaluation.parity`), the
+Fig. 10 demo, the figures and the MLflow logging (`gnp.evaluation.mlflow_runs`) are tasks
 too, each reusing what the sweep folder already holds; a finished sweep (`sweep.json`) is
 returned as it is.
 """
@@ -32,6 +33,7 @@ from gnp.atomic import open_atomic
 from gnp.config import Config, ConfigError
 from gnp.evaluation import mlflow_runs, runner
 from gnp.evaluation.demo import run_demo
+from gnp.evaluation.parity import parity_table
 from gnp.evaluation.reference import reference_ap
 from gnp.evaluation.sweep import (
     DEMO_FILE,
@@ -164,7 +166,8 @@ def sweep_flow(cfg: Config, dataset_root: Path, models: dict[str, FamilyModels],
                             else store.read_table(references_name(fam)) for fam in families],
                            ignore_index=True)
     logger.info(f"sweep {sid}: figures 4-9 and tables -> {sweep_root}")
-    figures = figures_and_tables(sweep_root, parent, metrics, timings, references, demo,
+    parity = parity_table(results, REPLAY_SOURCE, seed=cfg.seed)
+    figures = figures_and_tables(sweep_root, parent, metrics, timings, references, parity, demo,
                                  figure_note(results, ev.steps), uri)
     client.set_terminated(parent)
     summary = {"sweep_root": str(sweep_root), "parent_run_id": parent, "figures": figures,

@@ -108,8 +108,13 @@ def test_report_has_every_figure_table_and_run_link(two_sweeps, tmp_path):
     assert all(data.startswith(PNG) and len(data) > 10_000 for data in images.values())
     assert "<script" not in page and 'src="http' not in page  # self-contained
     for text in ("Belief update timing", "PF ibis", "paper robot @10", "18/20", "objects_per_chunk",
-                 "train.boxes", "validation AP (t context grasps)", "GNP AP @3", "mlflow ui --backend-store-uri"):
+                 "train.boxes", "validation AP (t context grasps)", "GNP AP @3", "mlflow ui --backend-store-uri",
+                 "GNP vs its particle filter", "mean of GNP − PF per object"):
         assert text in page, text
+    parity = pd.read_csv(t.work / t.report["sweep"] / "parity.csv")
+    assert not parity.empty and set(parity["gnp"]) == {"gnp-ig"}
+    for r in parity.itertuples():
+        assert f"{r.mean_gap:+.3f} [{r.mean_gap_lo:+.3f}, {r.mean_gap_hi:+.3f}]" in page
     client = mlflow.MlflowClient(t.tracking_uri)
     exp_id = client.get_experiment_by_name(t.config.name).experiment_id
     run_ids = [r.info.run_id for r in client.search_runs([exp_id])]
@@ -124,6 +129,7 @@ def test_cli_report_of_an_experiment_trained_elsewhere(two_sweeps, tmp_path, cap
     assert f"file://{path}" in capsys.readouterr().out
     page = path.read_text()
     assert "no training runs in this experiment" in page and "no demo in this sweep" in page
+    assert "no filter replayed the GNP" in page
     assert len(_images(page)) == len(SWEEP_FIGURES)  # figures of a sweep without particle filters
 
 

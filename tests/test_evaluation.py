@@ -11,6 +11,8 @@ import pytest
 
 from gnp.config import Config
 from gnp.evaluation.names import STEP_METRICS, current_names, point_params
+from gnp.evaluation.parity import COLUMNS as PARITY_COLUMNS
+from gnp.evaluation.parity import bootstrap_gaps, parity_table
 from gnp.evaluation.runner import Point, aggregate
 from gnp.evaluation.sweep import metrics_table, points, sweep_id, timing_table
 from gnp.models.registry import FamilyModels
@@ -151,3 +153,43 @@ def test_current_names_fill_in_what_older_sweeps_logged_under_the_old_names():
     resumed = old.assign(belief=[None, "pf"], pf_algorithm=[None, "sis"])  # one run logged after
     assert current_names(resumed)["belief"].tolist() == ["gnp", "pf"]
     assert current_names(pd.DataFrame({"key": []})).columns.tolist() == ["key"]
+
+
+def paired_records(ap: np.ndarray, scored: bool = True) -> pd.DataFrame:
+    """Per-object records of one point scored at step 5 only, with the given APs (NaN: none)."""
+    return pd.DataFrame({"object_id": [f"o{i}" for i in range(len(ap))], "step": 5, "scored": scored,
+                         "ap": ap})
+
+
+def test_parity_pairs_each_replaying_filter_with_the_gnp_object_by_object():
+    rng = np.random.default_rng(3)
+    gnp_ap = rng.uniform(0.3, 1.0, 60)
+    pf_ap = np.clip(gnp_ap + rng.normal(0.05, 0.02, 60), 0, 1)
+    gnp_ap[0] = np.nan  # an object without a stable evaluation grasp: left out of every pair
+    gnp, replay = Point("gnp", "ig"), Point("pf", "ig", 100, "ibis", replay=True)
+    own = Point("pf", "random", 100, "ibis")  # chose its own grasps: nothing to pair with
+    results = {("boxes", gnp): paired_records(gnp_ap), ("boxes", replay): paired_records(pf_ap),
+               ("boxes", own): paired_records(pf_ap)}
+    table = parity_table(results, gnp, n_boot=500)
+    assert list(table.columns) == list(PARITY_COLUMNS)
+    assert table[["family", "gnp", "pf", "step", "objects"]].values.tolist() == [
+        ["boxes", "gnp-ig", "pf-ibis-100-replay", 5, 59]]
+    row = table.iloc[0]
+    a, b = gnp_ap[1:], pf_ap[1:]
+    assert row["median_gap"] == pytest.approx(np.median(a) - np.median(b))
+    assert row["mean_gap"] == pytest.approx(np.mean(a - b))
+    assert row["mean_gap_lo"] < row["mean_gap"] < row["mean_gap_hi"] < 0, "a consistent gap excludes 0"
+    assert row["mean_gap_hi"] - row["mean_gap_lo"] < row["median_gap_hi"] - row["median_gap_lo"], (
+        "pairing removes the spread between objects that the difference of medians keeps")
+    pd.testing.assert_frame_equal(parity_table(results, gnp, n_boot=500), table)
+    assert parity_table({("boxes", gnp): paired_records(gnp_ap)}, gnp).empty
+
+
+def test_parity_intervals_cover_the_true_gap_about_as_often_as_they_say():
+    rng = np.random.default_rng(0)
+    covered = 0
+    for _ in range(200):
+        gnp_ap = rng.uniform(0, 1, 40)
+        gaps = bootstrap_gaps(gnp_ap, gnp_ap - rng.normal(0.02, 0.1, 40), 400, rng)
+        covered += gaps["mean_gap_lo"] <= 0.02 <= gaps["mean_gap_hi"]
+    assert 0.88 <= covered / 200 <= 0.99

@@ -27,6 +27,7 @@ from flows.sweep import (
 from flows.train import train_task
 from gnp.config import Config
 from gnp.data import generate as gen
+from gnp.evaluation.parity import parity_table
 from gnp.evaluation.sweep import (
     PARENT_FILE,
     REPLAY_SOURCE,
@@ -170,6 +171,7 @@ def test_sweep_run_is_made_once_and_links_its_inputs(cfg: Config, sweep_root: Pa
     assert run.data.tags["gnp.models.boxes"] == "gnp-boxes-gnp/1,gnp-boxes-observation/1"
     assert [d.dataset.name for d in run.inputs.dataset_inputs] == [dataset[0].name]
     assert {m.model_id for m in run.inputs.model_inputs} == {models.gnp_model_id, models.observation_model_id}
+    assert (run.data.params["gnp_samples"], run.data.params["gnp_refine_steps"]) == ("32", "0")
 
 
 @pytest.fixture(scope="module")
@@ -241,8 +243,9 @@ def test_sweep_figures_are_written_and_logged(cfg: Config, evaluated, sweep_root
     references = reference_levels.fn(cfg, dataset[0], sweep_root, "boxes", models, uri)
     demo = demo_table.fn(cfg, sweep_root, models, uri)
     metrics = metrics_table(results, cfg.evaluation.planners)
-    figures = figures_and_tables.fn(sweep_root, parent, metrics, timing_table(results), references, demo,
-                                    "tiny", uri)
+    parity = parity_table(results, REPLAY_SOURCE, n_boot=50)
+    figures = figures_and_tables.fn(sweep_root, parent, metrics, timing_table(results), references, parity,
+                                    demo, "tiny", uri)
     assert len(figures) == 6 and all(Path(f).stat().st_size > 1000 for f in figures)
     written = pd.read_csv(sweep_root / "step_metrics.csv")
     assert written[["family", "key", "planner", "step"]].equals(metrics[["family", "key", "planner", "step"]])
@@ -251,5 +254,9 @@ def test_sweep_figures_are_written_and_logged(cfg: Config, evaluated, sweep_root
     client = mlflow.MlflowClient(uri)
     assert {a.path for a in client.list_artifacts(parent, "figures")} == {
         f"figures/{Path(f).name}" for f in figures}
-    assert {"step_metrics.csv", "timings.csv", "references.csv", "fig10_demo.csv"} <= {
+    assert {"step_metrics.csv", "timings.csv", "references.csv", "parity.csv", "fig10_demo.csv"} <= {
         a.path for a in client.list_artifacts(parent)}
+    replayed = parity[parity["pf"] == "pf-sis-5-replay"].set_index("step")["median_gap"]
+    assert not replayed.empty
+    logged = client.get_metric_history(parent, "parity.boxes.pf-sis-5-replay.median_gap")
+    assert {m.step: m.value for m in logged} == pytest.approx(replayed.to_dict())

@@ -1,8 +1,9 @@
 """`gnp report`: one self-contained HTML page of an experiment, read without MLflow or Python.
 
-The page shows the config, the dataset summary, training curves, figures 4–9, the belief-update
-timing table, the Fig. 10 demo and every MLflow run with a link into `mlflow ui`. Figures are
-drawn by `gnp.analysis.figures` from what `gnp.analysis.runs` loads, and embedded as PNG.
+The page shows the config, the dataset summary, training curves, figures 4–9, the GNP's paired
+gap to its particle filters, the belief-update timing table, the Fig. 10 demo and every MLflow
+run with a link into `mlflow ui`. Figures are drawn by `gnp.analysis.figures` from what
+`gnp.analysis.runs` loads, and embedded as PNG.
 """
 
 from __future__ import annotations
@@ -37,8 +38,8 @@ CAPTIONS = {
     "fig9_pf_planning.png": "Minimum-force task with particle filters of each size (Monte Carlo planner).",
 }
 
-SECTIONS = {"glance": "at a glance", "figures": "figures 4–9", "fig10": "Fig. 10", "timings": "timings",
-            "training": "training", "dataset": "dataset", "runs": "MLflow runs", "config": "config"}
+SECTIONS = {"glance": "at a glance", "figures": "figures 4–9", "parity": "GNP vs filter", "fig10": "Fig. 10",
+            "timings": "timings", "training": "training", "dataset": "dataset", "runs": "MLflow runs", "config": "config"}
 
 STYLE = """
 body { font: 15px/1.45 system-ui, -apple-system, "Segoe UI", sans-serif; color: #1d232a;
@@ -127,6 +128,17 @@ def render(exp: Experiment, ui: str = DEFAULT_UI) -> str:
     parts.append('<h2 id="figures">Figures 4–9</h2>')
     for name, fig in figures.sweep_figures(s.metrics, s.timings, s.note, s.references).items():
         parts.append(_figure(fig, name.removesuffix(".png"), CAPTIONS[name]))
+
+    parts.append('<h2 id="parity">GNP vs its particle filter, object by object</h2>')
+    if s.parity is None or s.parity.empty:
+        parts.append("<p><em>no filter replayed the GNP's grasps in this sweep (or the sweep predates "
+                     "this table)</em></p>")
+    else:
+        parts.append("<p>Each filter replayed the GNP's information-gain grasps, so their APs pair up per "
+                     "test object. AP gap (GNP − filter) at each step, with a bootstrap 95 % interval over "
+                     "test objects: the difference of the medians (Fig. 4) and the mean of the per-object "
+                     "differences.</p>")
+        parts.append(_table(tables.parity_summary(s.parity)))
 
     parts.append('<h2 id="fig10">Fig. 10: weighted blocks (the robot demo, in simulation)</h2>')
     if s.demo is None:

@@ -23,6 +23,7 @@ from mlflow.entities import Run
 from mlflow.utils.mlflow_tags import MLFLOW_PARENT_RUN_ID, MLFLOW_RUN_NAME
 
 from gnp.evaluation.names import STEP_METRICS, current_names
+from gnp.evaluation.parity import PARITY_FILE
 from gnp.tracking import tracking_uri as resolve_uri
 
 TRAIN_METRICS = ("train/loss", "train/bce", "train/kl", "val/bce", "val/accuracy", "val/ap",
@@ -51,6 +52,9 @@ class Sweep:
     """Test objects per family (from one point's per-object records), None if unknown."""
     references: pd.DataFrame | None = None
     """Per-object reference APs (`gnp.evaluation.reference`), None for sweeps without them."""
+    parity: pd.DataFrame | None = None
+    """The GNP's paired gap to each replaying filter (`gnp.evaluation.parity`), None for sweeps
+    without one."""
 
     @property
     def run_id(self) -> str:
@@ -215,7 +219,8 @@ def load_sweep(name: str, tracking_uri: str | None = None, sweep: str | None = N
                  points=current_names(points),
                  demo=_artifact_csv(c, run.info.run_id, "fig10_demo.csv"),
                  n_objects=_n_objects(c, children[0].info.run_id),
-                 references=_artifact_csv(c, run.info.run_id, "references.csv"))
+                 references=_artifact_csv(c, run.info.run_id, "references.csv"),
+                 parity=_artifact_csv(c, run.info.run_id, PARITY_FILE))
 
 
 def training_history(c: mlflow.MlflowClient, runs: list[Run]) -> pd.DataFrame:

@@ -48,6 +48,21 @@ def compare_table(a: pd.DataFrame, b: pd.DataFrame, labels: tuple[str, str]) -> 
     return table.sort_index()
 
 
+def parity_summary(parity: pd.DataFrame) -> pd.DataFrame:
+    """The GNP's gap to each replaying filter (`gnp.evaluation.parity`) as a reader scans it: one
+    row per (family, filter, step), each gap with its bootstrap 95 % interval."""
+
+    def gap(r, name: str) -> str:
+        return f"{r[name]:+.3f} [{r[name + '_lo']:+.3f}, {r[name + '_hi']:+.3f}]"
+
+    rows = [{"family": r["family"], "GNP": r["gnp"], "filter (replay)": r["pf"], "step": int(r["step"]),
+             "objects": int(r["objects"]), "median GNP − median PF": gap(r, "median_gap"),
+             "mean of GNP − PF per object": gap(r, "mean_gap")}
+            for _, r in parity.sort_values(["family", "pf", "step"]).iterrows()]
+    return pd.DataFrame(rows, columns=["family", "GNP", "filter (replay)", "step", "objects",
+                                       "median GNP − median PF", "mean of GNP − PF per object"])
+
+
 def training_summary(runs: list) -> pd.DataFrame:
     """One row per `train` run: epochs, best validation BCE, the held-out AP it was evaluated at
     and, for the GNP, the latent probe (`gnp.evaluation.probe`) on the test objects."""

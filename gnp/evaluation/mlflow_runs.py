@@ -1,5 +1,5 @@
 """The MLflow runs of a sweep (docs/design.md §9): one `sweep` parent run, with figures 4–9 and the
-tables as artifacts, and one `evaluate` child run per point and planner.
+tables as artifacts (the reference levels and the GNP's gap to its filters also as metrics), and one `evaluate` child run per point and planner.
 
 Each function finds what an earlier, interrupted sweep already logged and adds only the rest, so a
 resumed sweep logs every run once; `flows/sweep.py` runs them as Prefect tasks.
@@ -21,6 +21,8 @@ from gnp.analysis.figures import save_all
 from gnp.atomic import open_atomic
 from gnp.config import Config
 from gnp.evaluation.names import point_params
+from gnp.evaluation.parity import COLUMNS as PARITY_COLUMNS
+from gnp.evaluation.parity import PARITY_FILE
 from gnp.evaluation.reference import summary as reference_summary
 from gnp.evaluation.sweep import DEMO_FILE, PARENT_FILE, SweepStore, points, run_metrics, sweep_params
 
@@ -101,16 +103,28 @@ def log_points(cfg: Config, sweep_root: Path, parent: str, dataset_root: Path,
     return made
 
 
+def parity_metrics(parity: pd.DataFrame) -> list[Metric]:
+    """The parity table (`gnp.evaluation.parity`) as step metrics of the parent run:
+    `parity.FAMILY.PF_POINT.median_gap` (and `_lo`, `_hi`, `mean_gap…`) at each scored step."""
+    values = [c for c in PARITY_COLUMNS if c.startswith(("median_gap", "mean_gap"))]
+    return [Metric(f"parity.{r['family']}.{r['pf']}.{name}", float(r[name]), 0, int(r["step"]))
+            for _, r in parity.iterrows() for name in values]
+
+
 def figures_and_tables(sweep_root: Path, parent: str, metrics: pd.DataFrame, timings: pd.DataFrame,
-                       references: pd.DataFrame, demo: pd.DataFrame | None, note: str,
+                       references: pd.DataFrame, parity: pd.DataFrame, demo: pd.DataFrame | None, note: str,
                        tracking_uri: str | None = None) -> list[str]:
     """Figures 4–9 and the sweep's tables, written to the sweep folder and logged to `parent`
-    (with the reference levels as metrics); returns the figures' paths."""
+    (with the reference levels and the GNP's gap to its filters as metrics); returns the
+    figures' paths."""
     client = mlflow.MlflowClient(tracking.tracking_uri(tracking_uri))
     store = SweepStore(sweep_root)
-    client.log_batch(parent, metrics=[Metric(f"reference.{k}", v, 0, 0)
-                                      for k, v in reference_summary(references).items()])
+    summary = [Metric(f"reference.{k}", v, 0, 0) for k, v in reference_summary(references).items()]
+    summary += parity_metrics(parity)
+    for i in range(0, len(summary), 900):
+        client.log_batch(parent, metrics=summary[i:i + 900])
     client.log_artifact(parent, str(store.write_table("references.csv", references)))
+    client.log_artifact(parent, str(store.write_table(PARITY_FILE, parity)))
     figures = save_all(metrics, timings, Path(sweep_root) / "figures", note, references)
     for path in figures:
         client.log_artifact(parent, str(path), "figures")

@@ -56,7 +56,8 @@ def sweep_params(cfg: Config) -> dict[str, str]:
     """The params of a sweep's parent run: what the evaluation of every point shares."""
     ev = cfg.evaluation
     return {"seed": str(cfg.seed), "n_steps": str(ev.n_steps), "steps": ",".join(map(str, ev.steps)),
-            "max_objects": str(ev.max_objects), "pool_size": str(ev.pool_size)}
+            "max_objects": str(ev.max_objects), "pool_size": str(ev.pool_size),
+            "gnp_samples": str(ev.gnp_samples), "gnp_refine_steps": str(ev.gnp_refine_steps)}
 
 
 def references_name(family: str) -> str:
