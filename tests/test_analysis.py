@@ -146,3 +146,24 @@ def test_report_of_an_experiment_without_sweep_says_so(two_sweeps, tmp_path):
     client.create_experiment("no-sweep-yet", artifact_location=str(tmp_path / "artifacts"))
     with pytest.raises(runs.AnalysisError, match="experiment 'no-sweep-yet' has no sweep run"):
         write_report("no-sweep-yet", tmp_path, two_sweeps.tracking_uri)
+
+
+def test_fig6_marks_targets_no_belief_can_reach():
+    import matplotlib.pyplot as plt
+
+    from gnp.analysis.figures import fig6_steps_to_success
+
+    easy_rates, hard_rates = {0: 0.5, 5: 0.75, 10: 0.95}, {0: 0.3, 5: 0.5, 10: 0.65}
+    metrics = pd.DataFrame([{"family": "boxes", "planner": "mc", "belief": "gnp", "strategy": s, "step": t,
+                             "success_f20": easy_rates[t], "success_f10": hard_rates[t]}
+                            for s in ("random", "ig") for t in easy_rates])
+    references = pd.DataFrame({"family": "boxes", "object_id": ["a", "b", "c", "d", "e"],
+                               "reachable_f20": [1.0] * 5, "reachable_f10": [1.0, 1.0, 1.0, 0.0, float("nan")]})
+    fig = fig6_steps_to_success(metrics, None, references)
+    easy, hard = fig.axes[0], fig.axes[1]
+    texts = [[t.get_text() for t in ax.texts] for ax in (easy, hard)]
+    # targets 60, 70, 80, 85, 90 %; at ≤10 N three of the four objects with a grasp under it can hold
+    assert texts[0] == ["5", "5", "10", "10", "10"] * 2
+    assert texts[1] == ["10", "n/r", "—", "—", "—"] * 2, "above the 75 % ceiling: '—', below it: 'n/r'"
+    assert [line.get_label() for line in hard.lines] == ["ceiling 75% (any belief)"]
+    plt.close(fig)

@@ -68,9 +68,10 @@ def test_sweep_run_has_every_figure_and_table(pipeline_run):
     figures = {a.path for a in client.list_artifacts(parent, "figures")}
     assert figures == FIGURES
     top = {a.path for a in client.list_artifacts(parent)}
-    assert {"step_metrics.csv", "timings.csv", "fig10_demo.csv", "references.csv"} <= top
+    assert {"step_metrics.csv", "timings.csv", "fig10_demo.csv", "references.csv", "parity.csv"} <= top
     levels = client.get_run(parent).data.metrics
     assert {f"reference.boxes.{r}_median" for r in ("ap_force", "ap_prior", "ap_oracle")} <= set(levels)
+    assert "reference.boxes.reachable_f20_mean" in levels
     assert all(0 <= v <= 1 for k, v in levels.items() if k.startswith("reference."))
     assert all((work / f).stat().st_size > 10_000 for f in report["figures"])
 

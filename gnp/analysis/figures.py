@@ -162,11 +162,15 @@ def steps_to_reach(rows: pd.DataFrame, column: str, target: float) -> float:
     return float(hit["step"].iloc[0]) if len(hit) else np.nan
 
 
-def fig6_steps_to_success(m: pd.DataFrame, note: str | None = None) -> plt.Figure:
+def fig6_steps_to_success(m: pd.DataFrame, note: str | None = None,
+                          references: pd.DataFrame | None = None) -> plt.Figure:
     """Adaptation grasps needed to reach a grasp-success rate, easy (≤20 N) and hard (≤10 N).
 
     Rows are the two difficulty levels, columns the families; every bar carries its value, and
-    a target the strategy never reached within the evaluated steps is marked "n/r".
+    a target the strategy never reached within the evaluated steps is marked "n/r". With
+    `references` that hold the success ceilings (`gnp.evaluation.reference`: the share of objects
+    with a stable evaluation grasp under the limit), a dashed line marks the best rate any belief
+    can reach and targets above it are marked "—".
     """
     fams = _families(m)
     fig, axes = plt.subplots(2, len(fams), figsize=(5.0 * len(fams), 6.4), squeeze=False,
@@ -176,20 +180,28 @@ def fig6_steps_to_success(m: pd.DataFrame, note: str | None = None) -> plt.Figur
     mc = m[(m["planner"] == "mc") & (m["belief"] == "gnp")]
     top = max(1.0, float(m["step"].max()))
     for i, fam in enumerate(fams):
+        ref = None if references is None else references[references["family"] == fam]
         for j, (col, level) in enumerate((("success_f20", "easy ≤20 N"), ("success_f10", "hard ≤10 N"))):
             ax = axes[j, i]
+            ceiling_column = col.replace("success", "reachable")
+            ceiling = (float(ref[ceiling_column].mean()) if ref is not None and ceiling_column in ref
+                       and ref[ceiling_column].notna().any() else None)
             for k, strategy in enumerate(("random", "ig")):
                 ys = [steps_to_reach(_select(mc, family=fam, strategy=strategy), col, t) for t in TARGET_SUCCESS]
                 xs = x + (k - 0.5) * width
                 ax.bar(xs, np.nan_to_num(ys, nan=0), width, label=strategy, hatch="//" if k == 0 else None)
-                for xi, y in zip(xs, ys, strict=True):
-                    ax.text(xi, (0 if np.isnan(y) else y) + 0.02 * top, "n/r" if np.isnan(y) else f"{y:.0f}",
-                            ha="center", va="bottom", fontsize=8)
+                for xi, y, t in zip(xs, ys, TARGET_SUCCESS, strict=True):
+                    text = "—" if np.isnan(y) and ceiling is not None and t > ceiling else (
+                        "n/r" if np.isnan(y) else f"{y:.0f}")
+                    ax.text(xi, (0 if np.isnan(y) else y) + 0.02 * top, text, ha="center", va="bottom", fontsize=8)
+            if ceiling is not None:
+                between = np.interp(ceiling, TARGET_SUCCESS, x, left=-0.5, right=len(x) - 0.5)
+                ax.axvline(between, color="0.4", ls="--", lw=1.0, label=f"ceiling {ceiling:.0%} (any belief)")
             ax.set_xticks(x, [f"{t:.0%}" for t in TARGET_SUCCESS])
             ax.set_ylim(0, top * 1.15)
             ax.set(title=f"{fam}: {level}", xlabel="target grasp success rate", ylabel="adaptation grasps needed")
     return _finish(fig, axes.ravel(), "Fig. 6: adaptation grasps needed to reach a grasp success rate\n"
-                   "(GNP, most feasible grasp; n/r: not reached)", note)
+                   "(GNP, most feasible grasp;\nn/r: not reached; —: above the ceiling)", note)
 
 
 def fig7_ig_vs_random(m: pd.DataFrame, note: str | None = None) -> plt.Figure:
@@ -329,9 +341,10 @@ SWEEP_FIGURES = ("fig4_gnp_vs_pf.png", "fig5_pf_particles.png", "fig6_steps_to_s
 
 def sweep_figures(metrics: pd.DataFrame, timings: pd.DataFrame, note: str | None = None,
                   references: pd.DataFrame | None = None) -> dict[str, plt.Figure]:
-    """Figures 4–9 by file name (`SWEEP_FIGURES`); `references` adds Fig. 4's reference lines."""
+    """Figures 4–9 by file name (`SWEEP_FIGURES`); `references` adds Fig. 4's reference lines
+    and Fig. 6's success ceilings."""
     figures = (fig4_gnp_vs_pf(metrics, note, references), fig5_pf_particles(metrics, timings, note),
-               fig6_steps_to_success(metrics, note), fig7_ig_vs_random(metrics, note),
+               fig6_steps_to_success(metrics, note, references), fig7_ig_vs_random(metrics, note),
                fig8_planners(metrics, note), fig9_pf_planning(metrics, note))
     return dict(zip(SWEEP_FIGURES, figures, strict=True))
 

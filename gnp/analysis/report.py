@@ -31,7 +31,8 @@ CAPTIONS = {
     "fig5_pf_particles.png": "Particle filter analysis: AP for each particle count N (left) and the time of "
                              "one belief update against the GNP's (right).",
     "fig6_steps_to_success.png": "The GNP as a grasp detector: adaptation grasps needed before the most "
-                                 "feasible grasp reaches a target success rate, easy (≤20 N) and hard (≤10 N).",
+                                 "feasible grasp reaches a target success rate, easy (≤20 N) and hard (≤10 N); "
+                                 "the dashed line is the best rate any belief can reach on these objects.",
     "fig7_ig_vs_random.png": "Information gain vs random adaptation grasps (GNP): median AP, 25–75 % band.",
     "fig8_planners.png": "Minimum-force task with the GNP: success and normalised regret (successful grasps "
                          "only), Monte Carlo vs Most Likely planner.",
