@@ -40,7 +40,8 @@ CAPTIONS = {
 }
 
 SECTIONS = {"glance": "at a glance", "figures": "figures 4–9", "parity": "GNP vs filter", "fig10": "Fig. 10",
-            "timings": "timings", "training": "training", "dataset": "dataset", "runs": "MLflow runs", "config": "config"}
+            "timings": "timings", "training": "training", "dataset": "dataset", "runs": "MLflow runs",
+            "config": "config"}
 
 STYLE = """
 body { font: 15px/1.45 system-ui, -apple-system, "Segoe UI", sans-serif; color: #1d232a;

@@ -1,5 +1,6 @@
 """The MLflow runs of a sweep (docs/design.md §9): one `sweep` parent run, with figures 4–9 and the
-tables as artifacts (the reference levels and the GNP's gap to its filters also as metrics), and one `evaluate` child run per point and planner.
+tables as artifacts (the reference levels and the GNP's gap to its filters also as metrics), and
+one `evaluate` child run per point and planner.
 
 Each function finds what an earlier, interrupted sweep already logged and adds only the rest, so a
 resumed sweep logs every run once; `flows/sweep.py` runs them as Prefect tasks.
