@@ -59,6 +59,14 @@ def parent_run(cfg: Config, sweep_root: Path, sid: str, dataset_root: Path,
         return run_id
 
 
+def log_in_batches(client: mlflow.MlflowClient, run_id: str, metrics: list[Metric],
+                   params: list[Param] | None = None) -> None:
+    """Log `metrics` (and `params`, with the first batch) in batches of 900, under the 1,000
+    entries MLflow takes in one `log_batch`."""
+    for i in range(0, max(len(metrics), 1), 900):
+        client.log_batch(run_id, metrics=metrics[i:i + 900], params=(params or []) if i == 0 else [])
+
+
 def _ms(seconds: float) -> int:
     return int(round(seconds * 1000))
 
@@ -94,8 +102,7 @@ def log_points(cfg: Config, sweep_root: Path, parent: str, dataset_root: Path,
                 batch = [Metric(m, value, 0 if times is None else _ms(times[1]), step)
                          for m, value, step in run_metrics(metrics, family, point.key, planner)]
                 params = [Param(k, v) for k, v in point_params(family, point, planner).items()]
-                for i in range(0, max(len(batch), 1), 900):
-                    client.log_batch(run_id, metrics=batch[i:i + 900], params=params if i == 0 else [])
+                log_in_batches(client, run_id, batch, params)
                 tracking.log_dataset(client, run_id, dataset_root, "evaluation")
                 tracking.log_models(client, run_id, [fm.gnp_model_id if gnp else fm.observation_model_id])
                 client.log_artifact(run_id, str(store.path(family, point)), "per_object")
@@ -122,8 +129,7 @@ def figures_and_tables(sweep_root: Path, parent: str, metrics: pd.DataFrame, tim
     store = SweepStore(sweep_root)
     summary = [Metric(f"reference.{k}", v, 0, 0) for k, v in reference_summary(references).items()]
     summary += parity_metrics(parity)
-    for i in range(0, len(summary), 900):
-        client.log_batch(parent, metrics=summary[i:i + 900])
+    log_in_batches(client, parent, summary)
     client.log_artifact(parent, str(store.write_table("references.csv", references)))
     client.log_artifact(parent, str(store.write_table(PARITY_FILE, parity)))
     figures = save_all(metrics, timings, Path(sweep_root) / "figures", note, references)
