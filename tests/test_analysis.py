@@ -160,10 +160,15 @@ def test_fig6_marks_targets_no_belief_can_reach():
     references = pd.DataFrame({"family": "boxes", "object_id": ["a", "b", "c", "d", "e"],
                                "reachable_f20": [1.0] * 5, "reachable_f10": [1.0, 1.0, 1.0, 0.0, float("nan")]})
     fig = fig6_steps_to_success(metrics, None, references)
-    easy, hard = fig.axes[0], fig.axes[1]
-    texts = [[t.get_text() for t in ax.texts] for ax in (easy, hard)]
+    easy, hard, relative = fig.axes
+    texts = [[t.get_text() for t in ax.texts] for ax in (easy, hard, relative)]
     # targets 60, 70, 80, 85, 90 %; at ≤10 N three of the four objects with a grasp under it can hold
     assert texts[0] == ["5", "5", "10", "10", "10"] * 2
     assert texts[1] == ["10", "n/r", "—", "—", "—"] * 2, "above the 75 % ceiling: '—', below it: 'n/r'"
     assert [line.get_label() for line in hard.lines] == ["ceiling 75% (any belief)"]
+    # over the three objects that can hold: 0.40, 0.67, 0.87 at 0, 5, 10 grasps
+    assert texts[2] == ["5", "10", "10", "10", "n/r"] * 2 and not relative.lines
     plt.close(fig)
+    without = fig6_steps_to_success(metrics, None, None)
+    assert len(without.axes) == 2 and not any(ax.lines for ax in without.axes)
+    plt.close(without)

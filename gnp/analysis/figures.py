@@ -162,45 +162,62 @@ def steps_to_reach(rows: pd.DataFrame, column: str, target: float) -> float:
     return float(hit["step"].iloc[0]) if len(hit) else np.nan
 
 
+def _ceiling(references: pd.DataFrame | None, family: str, column: str) -> float | None:
+    """Mean of a success ceiling (`reachable_f*`) over a family's objects, None without one."""
+    if references is None or column not in references:
+        return None
+    values = references.loc[references["family"] == family, column]
+    return float(values.mean()) if values.notna().any() else None
+
+
 def fig6_steps_to_success(m: pd.DataFrame, note: str | None = None,
                           references: pd.DataFrame | None = None) -> plt.Figure:
     """Adaptation grasps needed to reach a grasp-success rate, easy (≤20 N) and hard (≤10 N).
 
-    Rows are the two difficulty levels, columns the families; every bar carries its value, and
-    a target the strategy never reached within the evaluated steps is marked "n/r". With
-    `references` that hold the success ceilings (`gnp.evaluation.reference`: the share of objects
-    with a stable evaluation grasp under the limit), a dashed line marks the best rate any belief
-    can reach and targets above it are marked "—".
+    Rows are the difficulty levels, columns the families; every bar carries its value, and a
+    target the strategy never reached within the evaluated steps is marked "n/r". With
+    `references` that hold the success ceilings (`gnp.evaluation.reference`: the share of
+    objects with a stable evaluation grasp under the limit), a dashed line marks the best rate any
+    belief can reach, targets above it are marked "—", and a third row gives the hard level over
+    the objects where some grasp under 10 N holds: the success rate divided by its ceiling (both
+    average the same objects, and the others never succeed).
     """
     fams = _families(m)
-    fig, axes = plt.subplots(2, len(fams), figsize=(5.0 * len(fams), 6.4), squeeze=False,
-                             layout="constrained")
+    levels = [("success_f20", "easy ≤20 N", False), ("success_f10", "hard ≤10 N", False)]
+    if any(_ceiling(references, fam, "reachable_f10") for fam in fams):
+        levels.append(("success_f10", "hard ≤10 N, objects with a stable ≤10 N grasp", True))
+    fig, axes = plt.subplots(len(levels), len(fams), figsize=(5.0 * len(fams), 3.2 * len(levels)),
+                             squeeze=False, layout="constrained")
     width = 0.38
     x = np.arange(len(TARGET_SUCCESS))
     mc = m[(m["planner"] == "mc") & (m["belief"] == "gnp")]
     top = max(1.0, float(m["step"].max()))
     for i, fam in enumerate(fams):
-        ref = None if references is None else references[references["family"] == fam]
-        for j, (col, level) in enumerate((("success_f20", "easy ≤20 N"), ("success_f10", "hard ≤10 N"))):
+        for j, (col, level, relative) in enumerate(levels):
             ax = axes[j, i]
-            ceiling_column = col.replace("success", "reachable")
-            ceiling = (float(ref[ceiling_column].mean()) if ref is not None and ceiling_column in ref
-                       and ref[ceiling_column].notna().any() else None)
+            ceiling = _ceiling(references, fam, col.replace("success", "reachable"))
+            if relative and not ceiling:
+                ax.set_axis_off()
+                continue
             for k, strategy in enumerate(("random", "ig")):
-                ys = [steps_to_reach(_select(mc, family=fam, strategy=strategy), col, t) for t in TARGET_SUCCESS]
+                rows = _select(mc, family=fam, strategy=strategy)
+                if relative:
+                    rows = rows.assign(**{col: rows[col] / ceiling})
+                ys = [steps_to_reach(rows, col, t) for t in TARGET_SUCCESS]
                 xs = x + (k - 0.5) * width
                 ax.bar(xs, np.nan_to_num(ys, nan=0), width, label=strategy, hatch="//" if k == 0 else None)
                 for xi, y, t in zip(xs, ys, TARGET_SUCCESS, strict=True):
-                    text = "—" if np.isnan(y) and ceiling is not None and t > ceiling else (
-                        "n/r" if np.isnan(y) else f"{y:.0f}")
+                    above = not relative and ceiling is not None and t > ceiling
+                    text = "—" if np.isnan(y) and above else ("n/r" if np.isnan(y) else f"{y:.0f}")
                     ax.text(xi, (0 if np.isnan(y) else y) + 0.02 * top, text, ha="center", va="bottom", fontsize=8)
-            if ceiling is not None:
+            if ceiling is not None and not relative:
                 between = np.interp(ceiling, TARGET_SUCCESS, x, left=-0.5, right=len(x) - 0.5)
                 ax.axvline(between, color="0.4", ls="--", lw=1.0, label=f"ceiling {ceiling:.0%} (any belief)")
             ax.set_xticks(x, [f"{t:.0%}" for t in TARGET_SUCCESS])
             ax.set_ylim(0, top * 1.15)
             ax.set(title=f"{fam}: {level}", xlabel="target grasp success rate", ylabel="adaptation grasps needed")
-    return _finish(fig, axes.ravel(), "Fig. 6: adaptation grasps needed to reach a grasp success rate\n"
+    return _finish(fig, [ax for ax in axes.ravel() if ax.axison],
+                   "Fig. 6: adaptation grasps needed to reach a grasp success rate\n"
                    "(GNP, most feasible grasp;\nn/r: not reached; —: above the ceiling)", note)
 
 
