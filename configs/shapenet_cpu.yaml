@@ -1,18 +1,15 @@
-# ShapeNet-style objects sized for a laptop CPU: 150 training geometries x 4 dynamics samples
-# (the 12 shape kinds cycle over geometry indices) with the paper's 50 labelled grasps (+10
-# validation), 25 held-out test geometries x 4 = 100 test objects with 200 evaluation grasps and
-# a candidate pool of 200. The same training as boxes_cpu (the paper's plain ELBO;
-# shapenet_cpu_dynamics.yaml trains gnp's default); the sweep compares the GNP with IBIS at 1,000
-# and 10,000 particles only (SIS and the small filters are boxes_cpu's Fig. 6), without the
-# robot-block demo.
-extends: boxes_cpu.yaml
+# ShapeNet-style objects sized for a laptop CPU, with gnp's recommended GNP (as boxes_cpu.yaml;
+# the data and evaluation of shapenet_cpu_elbo.yaml, which trains the paper's plain ELBO): the
+# encoder alone on the observation model's embedder and decoder, dynamics supervision, half
+# synthetic objects, partial contexts of 0-10 grasps, 60 epochs for both models (at 30 the
+# validation BCE was still falling), 512 latent draws per prediction.
+extends: shapenet_cpu_elbo.yaml
 name: shapenet_cpu
-families:
-  - name: shapenet_style
-    train_geometries: 150
-    test_geometries: 25
-    dynamics_per_geometry: 4
+train:
+  epochs: 60
+  dynamics_weight: 30.0
+  synthetic_fraction: 0.5
+  from_observation: frozen
+  partial_context: [0, 10]
 evaluation:
-  demo: false
-  particle_counts: [1000, 10000]
-  pf_algorithms: [ibis]
+  gnp_samples: 512
