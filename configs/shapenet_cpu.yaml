@@ -1,8 +1,9 @@
 # ShapeNet-style objects sized for a laptop CPU, with gnp's recommended GNP (as boxes_cpu.yaml;
 # the data and evaluation of shapenet_cpu_elbo.yaml, which trains the paper's plain ELBO): the
 # encoder alone on the observation model's embedder and decoder, dynamics supervision, half
-# synthetic objects, partial contexts of 0-10 grasps, 60 epochs for both models (at 30 the
-# validation BCE was still falling), 512 latent draws per prediction.
+# synthetic objects, 60 epochs for both models (at 30 the validation BCE was still falling), 512
+# latent draws per prediction. Partial contexts of 0-10 grasps, which brought the Boxes GNP nearer
+# its filter, took this one further from it (README, "Results on shapenet_cpu").
 extends: shapenet_cpu_elbo.yaml
 name: shapenet_cpu
 train:
@@ -10,6 +11,5 @@ train:
   dynamics_weight: 30.0
   synthetic_fraction: 0.5
   from_observation: frozen
-  partial_context: [0, 10]
 evaluation:
   gnp_samples: 512

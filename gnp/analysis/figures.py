@@ -185,7 +185,7 @@ def fig6_steps_to_success(m: pd.DataFrame, note: str | None = None,
     fams = _families(m)
     levels = [("success_f20", "easy ≤20 N", False), ("success_f10", "hard ≤10 N", False)]
     if any(_ceiling(references, fam, "reachable_f10") for fam in fams):
-        levels.append(("success_f10", "hard ≤10 N, objects with a stable ≤10 N grasp", True))
+        levels.append(("success_f10", "hard ≤10 N,\nobjects with a stable ≤10 N grasp", True))
     fig, axes = plt.subplots(len(levels), len(fams), figsize=(5.0 * len(fams), 3.2 * len(levels)),
                              squeeze=False, layout="constrained")
     width = 0.38
