@@ -221,7 +221,8 @@ RUNTIME_FIELDS: dict[str, object] = {"runner": True, "objects_per_chunk": True,
 
 
 UNHASHED_DEFAULTS: dict[str, dict[str, object]] = {
-    "train": {"synthetic_fraction": 0.0, "from_observation": "no"},
+    "train": {"synthetic_fraction": 0.0, "from_observation": "no", "kl_ramp": None,
+              "rotation": "none"},
     "evaluation": {"gnp_samples": 32, "gnp_refine_steps": 0}}
 """Fields added after sweeps were published, left out of the hash at these values (their
 defaults, what those sweeps ran), so that every earlier config keeps its hash and sweep ID."""

@@ -35,6 +35,19 @@ class ModelConfig(_Strict):
     """Hidden layers of the decoder; the first one is split into grasp and latent parts."""
 
 
+class KLRamp(_Strict):
+    """The authors' KL schedule: weight `start` up to epoch `after`, then `per_epoch` more each
+    epoch, capped at `TrainConfig.kl_weight` (their values: 0.01, 10, 0.1; 1 from epoch 20)."""
+
+    start: float = Field(default=0.01, ge=0)
+    after: int = Field(default=10, ge=0)
+    per_epoch: float = Field(default=0.1, ge=0)
+
+    def weight(self, epoch: int, cap: float) -> float:
+        """The KL weight of (zero-based) `epoch`."""
+        return min(cap, self.start + self.per_epoch * max(0, epoch - self.after))
+
+
 class TrainConfig(_Strict):
     """Optimisation and context sampling (paper Eq. 1, docs/design.md §5)."""
 
@@ -63,6 +76,13 @@ class TrainConfig(_Strict):
     trained first."""
     kl_warmup_steps: int = Field(default=0, ge=0)
     """Linear ramp of the KL weight from 0 over this many steps; 0 = off."""
+    kl_ramp: KLRamp | None = None
+    """The authors' per-epoch KL schedule instead (`kl_ramp: {}` = their values); None = off."""
+    rotation: Literal["none", "z", "any"] = "none"
+    """Rotate every GNP training object, fresh in every batch, about the vertical axis ("z") or
+    uniformly ("any"): its cloud, contacts, normals and CoM together (`gnp.models.augment`,
+    docs/design.md §5; the authors' augmentation). Labels do not change: the labeller's
+    perturbations are relative to the grasp, not to the world."""
     full_context: tuple[int, int] | None = None
     """Range of the full-context size T that `GraspDataModule` draws per batch (capped so that
     every object keeps `targets` grasps); None = all but the targets."""
@@ -94,6 +114,11 @@ class TrainConfig(_Strict):
             r = getattr(self, name)
             if r is not None and not 0 <= r[0] <= r[1]:
                 raise ValueError(f"{name}: need 0 <= low <= high, got {r}")
+        if self.kl_ramp is not None and self.kl_warmup_steps:
+            raise ValueError("kl_ramp: set either kl_ramp or kl_warmup_steps, not both")
+        if self.rotation != "none" and self.from_observation != "no":
+            raise ValueError(f"rotation: {self.rotation!r} needs from_observation: no (the copied "
+                             "decoder was trained on objects in their own frames)")
         if self.full_context is None and self.targets is None:
             raise ValueError("targets: None (all grasps outside the context) needs a full_context "
                              "range, else no grasp is left as a target")
@@ -104,7 +129,8 @@ RUNTIME_TRAIN_FIELDS = frozenset({"accelerator", "devices", "strategy", "num_wor
 """TrainConfig fields that change where and how fast training runs, not the model it gives."""
 GNP_ONLY_TRAIN_FIELDS = frozenset({"kl_weight", "kl_warmup_steps", "partial_context",
                                    "dynamics_weight", "dynamics_standardise",
-                                   "synthetic_fraction", "from_observation"})
+                                   "synthetic_fraction", "from_observation", "kl_ramp",
+                                   "rotation"})
 """TrainConfig fields of the GNP's loss alone: the observation model is trained without them."""
 
 

@@ -27,6 +27,9 @@ LEGACY_TRAIN_VALUES = {"dynamics_standardise": False, **UNHASHED_DEFAULTS["train
 a key leaves such a field out at that value, when the field cannot change the model (no dynamics
 term) and for the observation model (which does not depend on it), so those trainings are still
 found. Fields that config hashes also leave out at their old value come from `UNHASHED_DEFAULTS`."""
+ALWAYS_KEYED = frozenset({"kl_ramp", "rotation"})
+"""Legacy fields that change a GNP without a dynamics term too: keyed whenever not at their
+legacy value."""
 DEFAULT_ROOT = Path("runs")
 CHECKPOINTS = "checkpoints"
 """The folder of a training's Lightning checkpoints (`best-EPOCH.ckpt`, `last.ckpt`)."""
@@ -39,16 +42,18 @@ def key_train_fields(train: Mapping[str, object], kind: Kind) -> dict[str, objec
     """The train fields (as dumped to JSON) that a training's key holds: a field missing from
     `train` (dumped before it existed) counts at its legacy value; the observation model's GNP-only
     fields count at their defaults; resumable fields are left out, and so are legacy fields at
-    their legacy value, without a dynamics term, and for the observation model."""
+    their legacy value; the observation model leaves out every legacy field, a GNP without a
+    dynamics term every one but `ALWAYS_KEYED`."""
     fields = {**LEGACY_TRAIN_VALUES, **train}
     if kind != "gnp":
         defaults = TrainConfig().model_dump(mode="json")
         fields |= {f: defaults[f] for f in GNP_ONLY_TRAIN_FIELDS}
-    skip = set(RESUMABLE_FIELDS)
-    if kind != "gnp" or fields["dynamics_weight"] == 0:
+    skip = set(RESUMABLE_FIELDS) | {f for f, legacy in LEGACY_TRAIN_VALUES.items()
+                                    if fields[f] == legacy}
+    if kind != "gnp":
         skip |= set(LEGACY_TRAIN_VALUES)
-    else:
-        skip |= {f for f, legacy in LEGACY_TRAIN_VALUES.items() if fields[f] == legacy}
+    elif fields["dynamics_weight"] == 0:
+        skip |= set(LEGACY_TRAIN_VALUES) - ALWAYS_KEYED
     return {f: v for f, v in fields.items() if f not in skip}
 
 

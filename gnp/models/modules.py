@@ -18,6 +18,7 @@ from pydantic import BaseModel
 from torch import Tensor
 from torchmetrics.classification import BinaryAccuracy, BinaryAveragePrecision
 
+from gnp.models.augment import rotate_batch
 from gnp.models.config import ModelConfig, TrainConfig
 from gnp.models.gnp import GNP, Batch, ObservationModel
 from gnp.models.loss import gnp_loss, observation_loss
@@ -69,7 +70,8 @@ class _Module(L.LightningModule):
 
 class GNPModule(_Module):
     """Trains a `GNP` (Eq. 1) with one partial-context size t drawn per batch, on the batch's
-    objects or, where `synthetic` picks them, on synthetic ones."""
+    objects or, where `synthetic` picks them, on synthetic ones, rotated if `train.rotation`
+    asks."""
 
     def __init__(
         self,
@@ -88,8 +90,11 @@ class GNPModule(_Module):
         self.register_buffer("dynamics_stats", stats, persistent=False)
 
     def kl_weight(self) -> float:
-        """KL weight at the current step: linear warm-up from 0 when `kl_warmup_steps` > 0."""
+        """KL weight at the current step: the authors' per-epoch schedule (`kl_ramp`), a linear
+        warm-up from 0 (`kl_warmup_steps` > 0), or constant."""
         cfg = self.train_config
+        if cfg.kl_ramp is not None:
+            return cfg.kl_ramp.weight(self.current_epoch, cfg.kl_weight)
         if cfg.kl_warmup_steps == 0:
             return cfg.kl_weight
         return cfg.kl_weight * min(1.0, (self.global_step + 1) / cfg.kl_warmup_steps)
@@ -111,6 +116,7 @@ class GNPModule(_Module):
     def training_step(self, batch: Batch, batch_idx: int) -> Tensor:
         if self.synthetic is not None:
             batch = self.synthetic(batch)
+        batch = rotate_batch(batch, self.train_config.rotation)
         shuffled, t = self.sample_context(batch)
         weight = self.kl_weight()
         stats = None if self.dynamics_stats is None else tuple(self.dynamics_stats)
