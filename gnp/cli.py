@@ -83,15 +83,16 @@ def _sweep(args: argparse.Namespace) -> int:
     from gnp.tracking import check_reachable
 
     cfg = load_config(args.config)
-    if args.command == "evaluate":
-        cfg = cfg.model_copy(update={"evaluation": cfg.evaluation.model_copy(
+    swept = cfg
+    if args.command == "evaluate":  # the sweep's points only: the trainings stay the config's own
+        swept = cfg.model_copy(update={"evaluation": cfg.evaluation.model_copy(
             update={"particle_counts": (), "demo": False})})
     uri = check_reachable(args.tracking_uri)
     given = [registry.resolve(u, uri) for u in args.model or ()]  # fail before any work
     with prefect_server():
         root = args.dataset or generate(cfg, tracking_uri=uri)
         models = {m.family: m for m in given} or registered(train(cfg, root, tracking_uri=uri))
-        result = sweep(cfg, root, models, tracking_uri=uri)
+        result = sweep(swept, root, models, tracking_uri=uri)
     print(f"\ngnp {args.command} {cfg.name}: done")
     for family, label in result["models"].items():
         print(f"  models   {family}: {label}")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections import Counter
+
 import mlflow
 import pytest
 
@@ -90,7 +92,6 @@ def test_a_rerun_of_a_finished_pipeline_adds_nothing(tiny_pipeline):
     or registration — the registry's version counts and the run counts stay, no chunk or sweep
     point is rewritten — and it returns the same results."""
     import time
-    from collections import Counter
 
     from flows.pipeline import pipeline
 
@@ -119,3 +120,37 @@ def test_a_rerun_of_a_finished_pipeline_adds_nothing(tiny_pipeline):
     assert after[2] == before[2]  # nothing in data/ or runs/ written again
     assert report == t.report
     assert elapsed < 25, elapsed
+
+
+def test_gnp_evaluate_finds_the_pipelines_trainings(tiny_pipeline, tmp_path, monkeypatch):
+    """`gnp evaluate` leaves the particle filters out of its sweep only: on a copy of the tiny
+    pipeline's folder and store it adds one sweep of the GNP points and no training run or model
+    version (a config changed before training would not find its finished trainings)."""
+    import shutil
+
+    import yaml
+
+    from gnp.cli import main
+
+    t = tiny_pipeline
+    work = tmp_path / "work"
+    shutil.copytree(t.work, work)
+    path = work / "tiny.yaml"
+    path.write_text(yaml.safe_dump(t.config.model_dump(mode="json")))
+    uri = f"sqlite:///{work / 'mlflow.db'}"
+    client = mlflow.MlflowClient(uri)
+    experiment = client.get_experiment_by_name("tiny-pipeline").experiment_id
+
+    def state() -> tuple[dict, dict]:
+        versions = {m.name: len(client.search_model_versions(f"name = '{m.name}'"))
+                    for m in client.search_registered_models()}
+        stages = Counter(r.data.tags["gnp.stage"] for r in client.search_runs([experiment], max_results=10_000))
+        return versions, stages
+
+    before = state()
+    monkeypatch.chdir(work)
+    assert main(["evaluate", str(path), "--dataset", str(work / t.report["dataset"]),
+                 "--tracking-uri", uri]) == 0
+    after = state()
+    assert after[0] == before[0]
+    assert after[1] - before[1] == Counter({"sweep": 1, "evaluate": 2 * 2})  # GNP random + IG, two planners
