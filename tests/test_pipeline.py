@@ -144,7 +144,8 @@ def test_gnp_evaluate_finds_the_pipelines_trainings(tiny_pipeline, tmp_path, mon
     def state() -> tuple[dict, dict]:
         versions = {m.name: len(client.search_model_versions(f"name = '{m.name}'"))
                     for m in client.search_registered_models()}
-        stages = Counter(r.data.tags["gnp.stage"] for r in client.search_runs([experiment], max_results=10_000))
+        found = client.search_runs([experiment], max_results=10_000)
+        stages = Counter(r.data.tags["gnp.stage"] for r in found)
         return versions, stages
 
     before = state()
