@@ -154,4 +154,5 @@ def test_gnp_evaluate_finds_the_pipelines_trainings(tiny_pipeline, tmp_path, mon
                  "--tracking-uri", uri]) == 0
     after = state()
     assert after[0] == before[0]
-    assert after[1] - before[1] == Counter({"sweep": 1, "evaluate": 2 * 2})  # GNP random + IG, two planners
+    # GNP random + IG, two planners each
+    assert after[1] - before[1] == Counter({"sweep": 1, "evaluate": 2 * 2})

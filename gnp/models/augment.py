@@ -7,14 +7,12 @@ forces, mass, friction and labels are frame-free, so they stay as they are.
 
 from __future__ import annotations
 
-from typing import Literal
-
 import torch
 from torch import Tensor
 
+from gnp.models.config import Rotation
 from gnp.models.gnp import Batch
 
-Rotation = Literal["none", "z", "any"]
 _VECTORS = (slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12))
 """p1, p2, n1, n2 in a grasp vector (`gnp.data.features.grasp_vectors`)."""
 

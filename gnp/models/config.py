@@ -12,6 +12,8 @@ DYNAMICS_DIM = 5
 """Known dynamics for the observation model (CoM, mass, friction), normalised to about [-1, 1]."""
 
 Widths = tuple[PositiveInt, ...]
+Rotation = Literal["none", "z", "any"]
+"""`TrainConfig.rotation`: none, about the vertical axis, or uniform on SO(3)."""
 
 
 class _Strict(BaseModel):
@@ -78,7 +80,7 @@ class TrainConfig(_Strict):
     """Linear ramp of the KL weight from 0 over this many steps; 0 = off."""
     kl_ramp: KLRamp | None = None
     """The authors' per-epoch KL schedule instead (`kl_ramp: {}` = their values); None = off."""
-    rotation: Literal["none", "z", "any"] = "none"
+    rotation: Rotation = "none"
     """Rotate every GNP training object, fresh in every batch, about the vertical axis ("z") or
     uniformly ("any"): its cloud, contacts, normals and CoM together (`gnp.models.augment`,
     docs/design.md §5; the authors' augmentation). Labels do not change: the labeller's
