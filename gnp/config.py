@@ -221,6 +221,7 @@ RUNTIME_FIELDS: dict[str, object] = {"runner": True, "objects_per_chunk": True,
 
 
 UNHASHED_DEFAULTS: dict[str, dict[str, object]] = {
+    "model": {"encoder_pool": "max"},
     "train": {"synthetic_fraction": 0.0, "from_observation": "no", "kl_ramp": None,
               "rotation": "none"},
     "evaluation": {"gnp_samples": 32, "gnp_refine_steps": 0}}

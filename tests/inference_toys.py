@@ -80,6 +80,9 @@ class ToyGNP(nn.Module):
     def pool(self, features: Tensor) -> Tensor:
         return features.max(-2).values
 
+    def merge(self, a: Tensor, b: Tensor) -> Tensor:
+        return torch.maximum(a, b)
+
     def extend(self, pooled: Tensor, new_features: Tensor) -> Tensor:
         return torch.maximum(pooled.unsqueeze(-2), new_features)
 

@@ -56,8 +56,12 @@ def test_embedder_shapes() -> None:
     torch.testing.assert_close(out[:, 3, -4:], obj)
 
 
-def test_encoder_empty_set_is_standard_normal() -> None:
-    enc = Encoder(10, (16, 16), (8,), latent_dim=5)
+POOLS = ("max", "mean", "max_mean")
+
+
+@pytest.mark.parametrize("pool", POOLS)
+def test_encoder_empty_set_is_standard_normal(pool: str) -> None:
+    enc = Encoder(10, (16, 16), (8,), latent_dim=5, pool=pool)
     mu, sigma = enc.posterior(torch.randn(3, 0, 10), torch.zeros(3, 0))
     assert mu.shape == sigma.shape == (3, 5)
     assert torch.equal(mu, torch.zeros(3, 5)) and torch.equal(sigma, torch.ones(3, 5))
@@ -68,8 +72,9 @@ def test_encoder_empty_set_is_standard_normal() -> None:
     assert (sigma > 1e-4).all() and not torch.equal(sigma, torch.ones(3, 5))
 
 
-def test_encoder_extend_equals_full_reencode() -> None:
-    enc = Encoder(10, (16, 16), (8,), latent_dim=5)
+@pytest.mark.parametrize("pool", POOLS)
+def test_encoder_extend_equals_full_reencode(pool: str) -> None:
+    enc = Encoder(10, (16, 16), (8,), latent_dim=5, pool=pool)
     emb, labels = torch.randn(2, 6, 10), torch.randint(0, 2, (2, 6)).float()
     cand = torch.randn(2, 4, 10)
     for history in (0, 6):
@@ -86,13 +91,35 @@ def test_encoder_extend_equals_full_reencode() -> None:
                 torch.testing.assert_close(sigma[:, j], ref_sigma)
 
 
-def test_encoder_mask_equals_subset() -> None:
-    enc = Encoder(10, (16, 16), (8,), latent_dim=3)
+@pytest.mark.parametrize("pool", POOLS)
+def test_encoder_mask_equals_subset_and_merge_equals_union(pool: str) -> None:
+    enc = Encoder(10, (16, 16), (8,), latent_dim=3, pool=pool)
     emb, labels = torch.randn(2, 6, 10), torch.randint(0, 2, (2, 6)).float()
     mask = torch.tensor([[1, 1, 0, 1, 0, 0]] * 2, dtype=torch.bool)
     keep = mask[0]
     for a, b in zip(enc.posterior(emb, labels, mask), enc.posterior(emb[:, keep], labels[:, keep])):
         torch.testing.assert_close(a, b)
+    f = enc.point_features(emb, labels)
+    merged = enc.head(enc.merge(enc.pool(f[:, :2]), enc.pool(f[:, 2:])))
+    for a, b in zip(merged, enc.head(enc.pool(f))):
+        torch.testing.assert_close(a, b)
+
+
+@pytest.mark.parametrize("pool", POOLS)
+def test_only_a_mean_pool_counts_repeated_evidence(pool: str) -> None:
+    """The same grasp seen once or five times: a max pools both alike (idempotent), a mean pool
+    sees the count."""
+    torch.manual_seed(0)
+    enc = Encoder(10, (16, 16), (8,), latent_dim=3, pool=pool)
+    emb, labels = torch.randn(1, 1, 10), torch.ones(1, 1)
+    once = enc.posterior(emb, labels)
+    five = enc.posterior(emb.expand(1, 5, 10), labels.expand(1, 5))
+    assert torch.equal(once[1], five[1]) == (pool == "max")
+
+
+def test_encoder_pool_validated() -> None:
+    with pytest.raises(ValueError, match="pool must be"):
+        Encoder(10, pool="sum")  # type: ignore[arg-type]
 
 
 def test_decoder_split_equals_unsplit_reference() -> None:
@@ -159,12 +186,15 @@ def test_a_gnp_started_from_the_observation_model_predicts_as_it_does() -> None:
         init_from_observation(GNP(TINY.model_copy(update={"latent_dim": 3})), obs)
 
 
-def test_training_and_inference_paths_see_the_same_grasps() -> None:
+@pytest.mark.parametrize("pool", POOLS)
+def test_training_and_inference_paths_see_the_same_grasps(pool: str) -> None:
     """A batch's embeddings (loss, modules, metrics) equal those of each object's grasps embedded
-    on their own (export, beliefs, sweeps), and every path scores them alike."""
+    on their own (export, beliefs, sweeps), and every path scores them alike; a belief updated
+    in two batches holds the posterior of one."""
     batch = random_batch(b=3, t=7, m=5)
     torch.manual_seed(0)
-    gnp, obs = GNP(TINY).eval(), ObservationModel(TINY).eval()
+    gnp = GNP(TINY.model_copy(update={"encoder_pool": pool})).eval()
+    obs = ObservationModel(TINY).eval()
     with torch.no_grad():
         context, targets = gnp.embed_batch(batch)
         mu, _ = gnp.posterior(context, batch["context_labels"])
@@ -181,6 +211,10 @@ def test_training_and_inference_paths_see_the_same_grasps() -> None:
             belief.update(x_context, one["context_labels"][0])
             assert torch.allclose(belief.mean(), mu[i], atol=1e-6)
             assert torch.allclose(belief.predict(x_targets), trained[i].sigmoid())
+            belief.reset()
+            belief.update(x_context[:3], one["context_labels"][0, :3])
+            belief.update(x_context[3:], one["context_labels"][0, 3:])
+            assert torch.allclose(belief.mean(), mu[i], atol=1e-6)
 
         dynamics = batch["dynamics"]
         exported = ObservationPredictor(obs)(*(batch[k] for k in ObservationPredictor.input_names))

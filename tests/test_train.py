@@ -333,3 +333,28 @@ def test_train_key_and_the_standardise_field() -> None:
                                                    dynamics_standardise=False)
     assert key("observation") == key("observation", dynamics_standardise=False)
     assert key("observation") == key("observation", dynamics_weight=1.0, kl_weight=0.5)
+
+
+def test_encoder_pool_keys_the_gnp_alone_and_old_checkpoints_read_as_max(tmp_path: Path) -> None:
+    """`model.encoder_pool` at "max" (what every model had before it existed) leaves keys and
+    hashes as they were; another pool keys a new GNP training, never the observation model; a
+    checkpoint without the field resumes a max-pool training only."""
+    from gnp.models.identity import train_key
+    from gnp.models.trainer import resume_point
+
+    base = Config.model_validate({"name": "k", "families": [
+        {"name": "boxes", "train_geometries": 1, "test_geometries": 0}]})
+    mean = base.model_copy(update={"model": base.model.model_copy(update={"encoder_pool": "mean"})})
+    assert base.hash() == Config.model_validate(base.model_dump(exclude={"model"})).hash()
+    assert base.hash() != mean.hash()
+    assert train_key(base, "d") != train_key(mean, "d")
+    assert train_key(base, "d", "observation") == train_key(mean, "d", "observation")
+    stats = ([0.0] * DYNAMICS_DIM, [1.0] * DYNAMICS_DIM)
+    old = GNPModule(ModelConfig(), TrainConfig(), stats)
+    hparams = {**old.hparams, "model_config": dict(old.hparams["model_config"])}
+    hparams["model_config"].pop("encoder_pool")
+    path = tmp_path / "last.ckpt"
+    torch.save({"hyper_parameters": hparams}, path)
+    assert resume_point(old, tmp_path) == path
+    with pytest.raises(ConfigError, match="encoder_pool: max -> mean"):
+        resume_point(GNPModule(ModelConfig(encoder_pool="mean"), TrainConfig(), stats), tmp_path)

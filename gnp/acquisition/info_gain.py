@@ -2,8 +2,8 @@
 
 IG(a) = H[q(z | D)] − Σ_y p(y | a, D) H[q(z | D ∪ (a, y))]. The 2M posteriors for a pool of M
 candidates and y ∈ {0, 1} come from one batched encoder pass: each candidate's features with
-either label are max-pooled into the history's pooled features (`extend`) and sent through the
-head together. Entropies are closed-form Gaussian; p(y | a, D) is the belief's predictive (K = 32
+either label are pooled into the history's pooled state (`extend`) and sent through the head
+together. Entropies are closed-form Gaussian; p(y | a, D) is the belief's predictive (K = 32
 samples of z, or the posterior mean). IG is not clamped: an encoder whose posterior can widen
 with more data can give negative values, and they are reported as they are.
 """

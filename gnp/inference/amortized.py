@@ -1,8 +1,8 @@
 """The GNP belief: the posterior after t grasps is one encoder pass, q(z | D_t) (paper §III-A).
 
-The encoder pools per-grasp features with a max, which is associative, so the belief keeps the
-pooled features of its history: an update encodes only the new grasps, and the posterior is still
-exactly head(pool(all grasps)).
+The encoder's pooled state of two disjoint sets merges exactly (a max, or a sum and a count), so
+the belief keeps the pooled state of its history: an update encodes only the new grasps, and the
+posterior is still exactly head(pool(all grasps)).
 """
 
 from __future__ import annotations
@@ -65,7 +65,7 @@ class AmortizedBelief(Belief):
         with torch.inference_mode():
             new = self.model.pool(self.model.point_features(grasps, labels))
             if self.pooled is not None:
-                new = self.model.extend(self.pooled, new.unsqueeze(-2)).squeeze(-2)
+                new = self.model.merge(self.pooled, new)
             self._mu, self._sigma = self.model.head(new)
         self.pooled = new
         self.n_observed += n

@@ -24,13 +24,16 @@ class AmortizedModel(Protocol):
         """`x [..., n, Dx]`, `labels [..., n]` -> per-grasp encoder features `[..., n, F]`."""
 
     def pool(self, features: Tensor) -> Tensor:
-        """`[..., n, F]` -> `[..., F]`: max over the set."""
+        """`[..., n, F]` -> `[..., S]`: the pooled state of the set."""
+
+    def merge(self, a: Tensor, b: Tensor) -> Tensor:
+        """`[..., S]`, `[..., S]` -> `[..., S]`: the state of the union of two disjoint sets."""
 
     def extend(self, pooled: Tensor, new_features: Tensor) -> Tensor:
-        """`pooled [..., F]`, `new_features [..., M, F]` -> `[..., M, F]`: pool(D ∪ {a}) per a."""
+        """`pooled [..., S]`, `new_features [..., M, F]` -> `[..., M, S]`: pool(D ∪ {a}) per a."""
 
     def head(self, pooled: Tensor) -> tuple[Tensor, Tensor]:
-        """`[..., F]` -> `(mu, sigma)` `[..., d]` of the diagonal Gaussian q(z | D)."""
+        """`[..., S]` -> `(mu, sigma)` `[..., d]` of the diagonal Gaussian q(z | D)."""
 
     def prior(self, batch_shape: tuple[int, ...]) -> tuple[Tensor, Tensor]:
         """`(mu, sigma)` `[*batch_shape, d]` of q(z | ∅) = N(0, I)."""

@@ -28,6 +28,9 @@ class GNPModel:
     def pool(self, features: Tensor) -> Tensor:
         return self.encoder.pool(features)
 
+    def merge(self, a: Tensor, b: Tensor) -> Tensor:
+        return self.encoder.merge(a, b)
+
     def extend(self, pooled: Tensor, new_features: Tensor) -> Tensor:
         return self.encoder.extend(pooled, new_features)
 

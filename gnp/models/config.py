@@ -14,6 +14,8 @@ DYNAMICS_DIM = 5
 Widths = tuple[PositiveInt, ...]
 Rotation = Literal["none", "z", "any"]
 """`TrainConfig.rotation`: none, about the vertical axis, or uniform on SO(3)."""
+Pool = Literal["max", "mean", "max_mean"]
+"""`ModelConfig.encoder_pool`: how the set encoder pools its grasps (`components/encoder.py`)."""
 
 
 class _Strict(BaseModel):
@@ -33,6 +35,9 @@ class ModelConfig(_Strict):
     encoder_widths: Widths = Field(default=(128, 128), min_length=1)
     """Per-grasp MLP of the set encoder; the last width is the pooled feature size F."""
     encoder_head_widths: Widths = (64,)
+    encoder_pool: Pool = "max"
+    """How the set encoder pools its grasps: "max" (the paper's PointNet), "mean" (sum and
+    count, so that agreeing evidence accumulates) or "max_mean" (both; docs/design.md §5)."""
     decoder_widths: Widths = Field(default=(128, 64), min_length=1)
     """Hidden layers of the decoder; the first one is split into grasp and latent parts."""
 

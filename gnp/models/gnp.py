@@ -60,7 +60,7 @@ class GNP(_GraspClassifier):
         super().__init__(config, config.latent_dim)
         self.encoder = Encoder(
             self.embedder.embedding_dim, config.encoder_widths,
-            config.encoder_head_widths, config.latent_dim,
+            config.encoder_head_widths, config.latent_dim, config.encoder_pool,
         )
 
     def posterior(

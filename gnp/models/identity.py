@@ -57,10 +57,21 @@ def key_train_fields(train: Mapping[str, object], kind: Kind) -> dict[str, objec
     return {f: v for f, v in fields.items() if f not in skip}
 
 
+def key_model_fields(model: Mapping[str, object], kind: Kind) -> dict[str, object]:
+    """The model fields (as dumped to JSON) that a training's key holds: all but those added
+    later (`UNHASHED_DEFAULTS`) at the value that earlier models had (missing = that value); the
+    observation model, which has no encoder, leaves those out whatever their value."""
+    legacy = UNHASHED_DEFAULTS["model"]
+    fields = {**legacy, **model}
+    return {f: v for f, v in fields.items()
+            if f not in legacy or (kind == "gnp" and v != legacy[f])}
+
+
 def train_key(cfg: Config, dataset_hash: str, kind: Kind = "gnp") -> str:
     """Identity of a training: the dataset, the model and the train fields a resume must keep
     (for the observation model, only those it depends on)."""
-    data = {"dataset": dataset_hash, "model": cfg.model.model_dump(mode="json"),
+    data = {"dataset": dataset_hash,
+            "model": key_model_fields(cfg.model.model_dump(mode="json"), kind),
             "train": key_train_fields(cfg.train.model_dump(mode="json"), kind)}
     blob = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()[:16]

@@ -18,13 +18,14 @@ import torch
 from lightning.pytorch.callbacks import Callback, EarlyStopping, ModelCheckpoint
 from lightning.pytorch.loggers import MLFlowLogger
 
-from gnp.config import Config, ConfigError
+from gnp.config import UNHASHED_DEFAULTS, Config, ConfigError
 from gnp.data.generate import read_manifest
 from gnp.data.store import write_json
 from gnp.models.config import observation_train_config
 from gnp.models.datamodule import GraspDataModule
 from gnp.models.gnp import ObservationModel, init_from_observation
-from gnp.models.identity import FINISHED_FILE, LEGACY_TRAIN_VALUES, Kind, default_out, key_train_fields
+from gnp.models.identity import (FINISHED_FILE, LEGACY_TRAIN_VALUES, Kind, default_out,
+                                 key_model_fields, key_train_fields)
 from gnp.models.modules import GNPModule, ObservationModule
 from gnp.models.synthetic import SyntheticObjects
 
@@ -82,13 +83,16 @@ def resume_point(module: L.LightningModule, ckpt_dir: Path) -> Path | None:
             continue
         kind = "observation" if isinstance(module, ObservationModule) else "gnp"
         saved["train_config"] = {**LEGACY_TRAIN_VALUES, **saved["train_config"]}
-        kept = {"model_config": saved["model_config"],
+        saved["model_config"] = {**UNHASHED_DEFAULTS["model"], **saved["model_config"]}
+        kept = {"model_config": key_model_fields(saved["model_config"], kind),
                 "train_config": key_train_fields(saved["train_config"], kind)}
-        wanted = {"model_config": module.hparams["model_config"],
+        wanted = {"model_config": key_model_fields(module.hparams["model_config"], kind),
                   "train_config": key_train_fields(module.hparams["train_config"], kind)}
-        diffs = [f"{group}.{key}: {saved[group].get(key)} -> {value}"
-                 for group in ("model_config", "train_config")
-                 for key, value in wanted[group].items() if kept[group].get(key) != value]
+        keys = {"model_config": sorted(kept["model_config"].keys() | wanted["model_config"].keys()),
+                "train_config": list(wanted["train_config"])}
+        diffs = [f"{group}.{key}: {saved[group].get(key)} -> {module.hparams[group].get(key)}"
+                 for group in ("model_config", "train_config") for key in keys[group]
+                 if kept[group].get(key) != wanted[group].get(key)]
         if diffs:
             raise ConfigError(f"{path}: trained with another config ({'; '.join(diffs)}); "
                               "train with resume=False or another out_dir")

@@ -1,26 +1,33 @@
 """GNP encoder q(z | D): a PointNet over the set of labelled grasps -> diagonal Gaussian.
 
-The set pooling is a max, whose identity element is -inf: the pooled feature of the empty set is
-all -inf, `head` maps it to exactly N(0, I), and pool(D ∪ {a}) = max(pool(D), f(a)). Information
-gain over M candidates × 2 labels therefore needs one pooled vector for D and M·2 per-grasp
-features (`extend`), not 2M re-encodings of the whole history.
+The set is pooled into a fixed-size state that two disjoint sets combine exactly (`merge`), so a
+belief keeps the state of its history and information gain over M candidates × 2 labels needs
+one state for D and M·2 per-grasp features (`extend`), not 2M re-encodings of the whole history.
+
+`pool` says how (docs/design.md §5, "set pooling"):
+- "max" (the paper's PointNet): the per-feature max; the empty set's state is all -inf, which
+  `head` maps to exactly N(0, I). A max is idempotent: a grasp seen twice, or ten grasps that
+  agree, pool like one, so the posterior cannot narrow with repeated evidence.
+- "mean": the per-feature sum and the number of grasps n; `head` reads the mean and log(1 + n),
+  so evidence accumulates as in a posterior's sum of log-likelihoods; n = 0 gives N(0, I).
+- "max_mean": both, side by side.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
 from gnp.models.components.pointnet import mlp
+from gnp.models.config import Pool
 
 SIGMA_MIN = 1e-4
 
 
 class Encoder(nn.Module):
-    """Per-grasp MLP on concat(embedding, label), max over the set, MLP head to (mu, sigma)."""
+    """Per-grasp MLP on concat(embedding, label), pooled over the set, MLP head to (mu, sigma)."""
 
     def __init__(
         self,
@@ -28,14 +35,21 @@ class Encoder(nn.Module):
         widths: Sequence[int] = (128, 128),
         head_widths: Sequence[int] = (64,),
         latent_dim: int = 5,
+        pool: Pool = "max",
     ):
         super().__init__()
         if not widths:
             raise ValueError("Encoder needs at least one per-grasp width")
-        self.point_mlp = mlp(in_dim + 1, widths[:-1], widths[-1])
-        self.head_mlp = mlp(widths[-1], head_widths, 2 * latent_dim)
+        if pool not in ("max", "mean", "max_mean"):
+            raise ValueError(f"pool must be 'max', 'mean' or 'max_mean', got {pool!r}")
+        self.pool_kind = pool
         self.feature_dim = widths[-1]
         self.latent_dim = latent_dim
+        self._max = pool in ("max", "max_mean")
+        self._sum = pool in ("mean", "max_mean")
+        head_in = self.feature_dim * (self._max + self._sum) + self._sum
+        self.point_mlp = mlp(in_dim + 1, widths[:-1], widths[-1])
+        self.head_mlp = mlp(head_in, head_widths, 2 * latent_dim)
 
     def point_features(self, grasp_emb: Tensor, labels: Tensor) -> Tensor:
         """`[..., n, Eg]`, labels `[..., n]` in {0, 1} -> `[..., n, F]`."""
@@ -43,26 +57,53 @@ class Encoder(nn.Module):
         return self.point_mlp(torch.cat([grasp_emb, y], dim=-1))
 
     def pool(self, features: Tensor, mask: Tensor | None = None) -> Tensor:
-        """Max over the set, `[..., n, F] -> [..., F]`; masked-out grasps count as -inf."""
-        if mask is not None:
-            features = features.masked_fill(~mask.bool().unsqueeze(-1), float("-inf"))
-        if features.shape[-2] == 0:
-            return features.new_full((*features.shape[:-2], features.shape[-1]), float("-inf"))
-        return features.amax(dim=-2)
+        """State of the set, `[..., n, F] -> [..., S]` (S = F for "max", F + 1 for "mean",
+        2F + 1 for "max_mean"); masked-out grasps are left out."""
+        keep = None if mask is None else mask.bool().unsqueeze(-1)
+        parts = []
+        if self._max:
+            x = features if keep is None else features.masked_fill(~keep, float("-inf"))
+            if x.shape[-2] == 0:
+                parts.append(x.new_full((*x.shape[:-2], x.shape[-1]), float("-inf")))
+            else:
+                parts.append(x.amax(dim=-2))
+        if self._sum:
+            ones = torch.ones_like(features[..., :1])
+            if keep is not None:
+                features, ones = features.masked_fill(~keep, 0.0), ones.masked_fill(~keep, 0.0)
+            parts += [features.sum(-2), ones.sum(-2)]
+        return torch.cat(parts, dim=-1)
 
-    @staticmethod
-    def extend(pooled: Tensor, new_features: Tensor) -> Tensor:
-        """Pooled features of D ∪ {a_m} for each a_m: `[..., F]`, `[..., M, F] -> [..., M, F]`."""
-        return torch.maximum(pooled.unsqueeze(-2), new_features)
+    def merge(self, a: Tensor, b: Tensor) -> Tensor:
+        """State of the union of two disjoint sets from theirs (broadcasting): a max, a sum."""
+        if not self._sum:
+            return torch.maximum(a, b)
+        if not self._max:
+            return a + b
+        f = self.feature_dim
+        return torch.cat([torch.maximum(a[..., :f], b[..., :f]), a[..., f:] + b[..., f:]], -1)
+
+    def extend(self, pooled: Tensor, new_features: Tensor) -> Tensor:
+        """States of D ∪ {a_m} for each a_m: `[..., S]`, `[..., M, F] -> [..., M, S]`."""
+        return self.merge(pooled.unsqueeze(-2), self.pool(new_features.unsqueeze(-2)))
 
     def head(self, pooled: Tensor) -> tuple[Tensor, Tensor]:
-        """`[..., F] -> (mu, sigma)` `[..., d]`; sigma = 1e-4 + softplus; empty set -> N(0, I).
-
-        A set is empty exactly when its pooled features are -inf, and then all of them are, so
-        the first feature decides (one cheap mask instead of a reduction over F).
-        """
-        empty = torch.isneginf(pooled[..., :1])
-        mu, raw = self.head_mlp(pooled.masked_fill(empty, 0.0)).chunk(2, dim=-1)
+        """State `[..., S] -> (mu, sigma)` `[..., d]`; sigma = 1e-4 + softplus; empty set ->
+        N(0, I). A set is empty when its max is -inf (then every feature's is, so the first
+        decides) or its count is 0."""
+        if self._sum:
+            count = pooled[..., -1:]
+            empty = count == 0
+            f = self.feature_dim
+            total = pooled[..., -1 - f:-1]
+            parts = [total / count.clamp(min=1.0), torch.log1p(count)]
+            if self._max:
+                parts.insert(0, pooled[..., :f].masked_fill(empty, 0.0))
+            x = torch.cat(parts, dim=-1)
+        else:
+            empty = torch.isneginf(pooled[..., :1])
+            x = pooled.masked_fill(empty, 0.0)
+        mu, raw = self.head_mlp(x).chunk(2, dim=-1)
         return mu.masked_fill(empty, 0.0), (SIGMA_MIN + F.softplus(raw)).masked_fill(empty, 1.0)
 
     def posterior(
