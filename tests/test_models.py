@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import get_args
+
 import lightning as L
 import pytest
 import torch
@@ -14,7 +16,7 @@ from gnp.models.components.pointnet import PointNet
 from gnp.inference import AmortizedBelief
 from gnp.inference.models import GNPModel, ObservationLikelihood
 from gnp.models import datamodule
-from gnp.models.config import DYNAMICS_DIM, GRASP_DIM, ModelConfig, TrainConfig
+from gnp.models.config import DYNAMICS_DIM, GRASP_DIM, ModelConfig, Pool, TrainConfig
 from gnp.models.export import GNPPredictor, ObservationPredictor
 from gnp.models.gnp import GNP, ObservationModel, init_from_observation
 from gnp.models.loss import dynamics_nll, gnp_loss, observation_loss
@@ -56,7 +58,7 @@ def test_embedder_shapes() -> None:
     torch.testing.assert_close(out[:, 3, -4:], obj)
 
 
-POOLS = ("max", "mean", "max_mean")
+POOLS = get_args(Pool)
 
 
 @pytest.mark.parametrize("pool", POOLS)

@@ -16,6 +16,8 @@ one state for D and M·2 per-grasp features (`extend`), not 2M re-encodings of t
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import get_args
+
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
@@ -40,9 +42,8 @@ class Encoder(nn.Module):
         super().__init__()
         if not widths:
             raise ValueError("Encoder needs at least one per-grasp width")
-        if pool not in ("max", "mean", "max_mean"):
-            raise ValueError(f"pool must be 'max', 'mean' or 'max_mean', got {pool!r}")
-        self.pool_kind = pool
+        if pool not in get_args(Pool):
+            raise ValueError(f"pool must be one of {get_args(Pool)}, got {pool!r}")
         self.feature_dim = widths[-1]
         self.latent_dim = latent_dim
         self._max = pool in ("max", "max_mean")
@@ -72,7 +73,7 @@ class Encoder(nn.Module):
             if keep is not None:
                 features, ones = features.masked_fill(~keep, 0.0), ones.masked_fill(~keep, 0.0)
             parts += [features.sum(-2), ones.sum(-2)]
-        return torch.cat(parts, dim=-1)
+        return parts[0] if len(parts) == 1 else torch.cat(parts, dim=-1)
 
     def merge(self, a: Tensor, b: Tensor) -> Tensor:
         """State of the union of two disjoint sets from theirs (broadcasting): a max, a sum."""
@@ -85,21 +86,27 @@ class Encoder(nn.Module):
 
     def extend(self, pooled: Tensor, new_features: Tensor) -> Tensor:
         """States of D ∪ {a_m} for each a_m: `[..., S]`, `[..., M, F] -> [..., M, S]`."""
-        return self.merge(pooled.unsqueeze(-2), self.pool(new_features.unsqueeze(-2)))
+        return self.merge(pooled.unsqueeze(-2), self._singletons(new_features))
+
+    def _singletons(self, features: Tensor) -> Tensor:
+        """The state of each grasp as a set of its own, `[..., M, F] -> [..., M, S]`: its
+        features as the max and as the sum, and a count of 1 (no reduction, no copy for "max")."""
+        if not self._sum:
+            return features
+        parts = [features] * (self._max + self._sum) + [torch.ones_like(features[..., :1])]
+        return torch.cat(parts, dim=-1)
 
     def head(self, pooled: Tensor) -> tuple[Tensor, Tensor]:
         """State `[..., S] -> (mu, sigma)` `[..., d]`; sigma = 1e-4 + softplus; empty set ->
         N(0, I). A set is empty when its max is -inf (then every feature's is, so the first
         decides) or its count is 0."""
         if self._sum:
+            f = self.feature_dim
             count = pooled[..., -1:]
             empty = count == 0
-            f = self.feature_dim
-            total = pooled[..., -1 - f:-1]
-            parts = [total / count.clamp(min=1.0), torch.log1p(count)]
-            if self._max:
-                parts.insert(0, pooled[..., :f].masked_fill(empty, 0.0))
-            x = torch.cat(parts, dim=-1)
+            maxed = [pooled[..., :f].masked_fill(empty, 0.0)] if self._max else []
+            mean = pooled[..., -1 - f:-1] / count.clamp(min=1.0)
+            x = torch.cat([*maxed, mean, torch.log1p(count)], dim=-1)
         else:
             empty = torch.isneginf(pooled[..., :1])
             x = pooled.masked_fill(empty, 0.0)
