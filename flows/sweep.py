@@ -68,7 +68,8 @@ def evaluate_point(cfg: Config, dataset_root: Path, sweep_root: Path, family: st
     replays = store.load(family, REPLAY_SOURCE)[1] if point.replay else None
     records, acquired = runner.run(point, tests, gnp, observation, set(ev.steps), ev.n_steps,
                                    ev.pool_size, cfg.seed, cfg.grasps.force, replays,
-                                   ev.gnp_samples, ev.gnp_refine_steps)
+                                   ev.gnp_samples, ev.gnp_refine_steps, ev.gnp_importance_samples,
+                                   runner.latent_stats(cfg, dataset_root, family))
     store.save_times(family, point, start, time.time())
     store.save(family, point, records, acquired)
     return point.key

@@ -159,6 +159,12 @@ class EvaluationConfig(_Strict):
     gnp_refine_steps: int = Field(default=0, ge=0)
     """Gradient steps refining the GNP's q(z | D) on the ELBO of the history after each update
     (`gnp.inference.refine`, docs/design.md §6); 0 = the encoder's posterior alone, the paper's."""
+    gnp_importance_samples: int = Field(default=0, ge=0)
+    """Draws of z from the GNP's q(z | D), importance-weighted by its decoder's likelihood of the
+    history after each update, that then make its predictions (`gnp.inference.importance`,
+    docs/design.md §6); 0 = the encoder's posterior alone, the paper's. The prior is the particle
+    filter's box on the latent dims that read as the dynamics when the GNP learned them
+    (`train.dynamics_weight` > 0), else N(0, I)."""
     max_objects: int | None = Field(default=None, ge=1)
     """Evaluate only the first test objects (CPU configs); None = all."""
     strategies: tuple[Literal["random", "ig"], ...] = ("random", "ig")
@@ -224,7 +230,7 @@ UNHASHED_DEFAULTS: dict[str, dict[str, object]] = {
     "model": {"encoder_pool": "max"},
     "train": {"synthetic_fraction": 0.0, "from_observation": "no", "kl_ramp": None,
               "rotation": "none"},
-    "evaluation": {"gnp_samples": 32, "gnp_refine_steps": 0}}
+    "evaluation": {"gnp_samples": 32, "gnp_refine_steps": 0, "gnp_importance_samples": 0}}
 """Fields added after sweeps were published, left out of the hash at these values (their
 defaults, what those sweeps ran), so that every earlier config keeps its hash and sweep ID."""
 

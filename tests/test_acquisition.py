@@ -226,11 +226,14 @@ def test_benchmark_reports_update_and_ig_times():
     model, likelihood, objects = bench.random_problem(n_objects=1, n_grasps=30)
     result = bench.run(
         model, likelihood, objects, [-1.0] * 5, [1.0] * 5, n_particles=(10, 100), n_updates=2,
-        pool_size=5,
+        pool_size=5, importance_samples=(64,),
     )
-    assert set(result) == {"gnp", "pf", "config"}
+    assert set(result) == {"gnp", "gnp_importance", "pf", "config"}
     stats = {"wall_mean", "wall_std", "cpu_mean", "cpu_std", "n"}
     assert set(result["gnp"]) == {"update", "ig"} and set(result["gnp"]["update"]) == stats
+    weighted = result["gnp_importance"]["64"]
+    assert set(weighted["update"]) == stats and weighted["update"]["n"] == 2
+    assert all(v > 0 for v in weighted["ratio"].values())
     assert set(result["pf"]) == {"sis", "ibis"}
     for pf_algorithm in ("sis", "ibis"):
         assert set(result["pf"][pf_algorithm]) == {"10", "100"}

@@ -65,6 +65,8 @@ def test_sweep_id_is_the_config_and_the_weights():
     assert sweep_id(config(gnp_samples=512), MODELS) != sweep_id(cfg, MODELS)
     assert sweep_id(config(gnp_refine_steps=0), MODELS) == sweep_id(cfg, MODELS)
     assert sweep_id(config(gnp_refine_steps=20), MODELS) != sweep_id(cfg, MODELS)
+    assert sweep_id(config(gnp_importance_samples=0), MODELS) == sweep_id(cfg, MODELS)
+    assert sweep_id(config(gnp_importance_samples=512), MODELS) != sweep_id(cfg, MODELS)
     other = {"boxes": replace(MODELS["boxes"], digest="cd" * 32)}
     assert sweep_id(cfg, other) != sweep_id(cfg, MODELS)
     renumbered = {"boxes": replace(MODELS["boxes"], gnp="models:/gnp-boxes-gnp/9")}

@@ -12,6 +12,7 @@ from inference_toys import HIGH, LOW, Grid, Logistic, ToyGNP, train
 
 from gnp.inference import AmortizedBelief, DegenerateWeightsWarning, ParticleFilter
 from gnp.inference.amortized import gaussian_entropy
+from gnp.inference.importance import effective_sample_size, importance_sample, log_prior
 from gnp.inference.moves import IndependentMH, RandomWalkMH, fit_gaussian
 from gnp.inference.resampling import ess, normalise, support, systematic
 
@@ -275,6 +276,60 @@ def test_refining_the_posterior_recovers_what_a_poor_encoder_misses(trained_gnp)
     assert torch.equal(unrefined.posterior()[0], mu) and torch.equal(unrefined.posterior()[1], sigma)
 
 
+def test_importance_weights_recover_what_a_poor_encoder_misses(trained_gnp):
+    """`importance_samples`: draws from the encoder's q weighted by the decoder's likelihood of
+    the history under the toy's uniform prior box make the poor encoder's belief predict close to
+    the grid-exact predictive; q itself (`posterior`, `entropy`) stays the encoder's."""
+    poor = copy.deepcopy(trained_gnp)
+    torch.manual_seed(1)
+    for layer in (*poor.encoder, poor.mu):
+        if isinstance(layer, torch.nn.Linear):
+            layer.reset_parameters()
+    box = (torch.tensor(LOW), torch.tensor(HIGH))
+    errors = {0: [], 2048: []}
+    for task, (x, y, x_test, exact) in enumerate(toy_tasks(5)):
+        for k, error in errors.items():
+            belief = AmortizedBelief(poor, n_samples=256, seed=task, importance_samples=k,
+                                     prior_box=box)
+            for i in range(0, 20, 5):
+                belief.update(x[i : i + 5], y[i : i + 5])
+            error.append(float((belief.predict(x_test).double() - exact).abs().mean()))
+    plain, weighted = (sum(e) / len(e) for e in errors.values())
+    assert weighted < 0.1 and weighted < plain / 2, errors
+    belief = AmortizedBelief(poor, seed=0, importance_samples=512, prior_box=box)
+    assert belief.ess() is None, "no weights before a grasp"
+    belief.update(x, y)
+    mu, sigma = poor.head(poor.pool(poor.point_features(x, y)))
+    assert torch.equal(belief.posterior()[0], mu) and torch.equal(belief.posterior()[1], sigma)
+    assert 1.0 <= belief.ess() <= 512
+    draws = belief.sample(1000)
+    assert ((draws >= box[0]) & (draws <= box[1])).all(), "no prior support outside the box"
+    again = AmortizedBelief(poor, seed=0, importance_samples=512, prior_box=box)
+    again.update(x, y)
+    assert torch.equal(again.predict(x_test), belief.predict(x_test)), "the same seed, the same belief"
+    assert torch.allclose(belief.predict(x_test, method="mean"),
+                          poor.logits(x_test, belief.mean()[None])[0].sigmoid())
+
+
+def test_importance_weights_are_a_normalised_distribution_with_the_prior_as_support():
+    model = ToyGNP()
+    g = torch.Generator().manual_seed(0)
+    x, y = torch.randn(6, 2, generator=g), torch.tensor([1.0, 0, 1, 0, 1, 1])
+    mu, sigma = torch.zeros(2), torch.ones(2)
+    z, w = importance_sample(model, x, y, mu, sigma, 400, g)
+    assert z.shape == (400, 2) and torch.isclose(w.sum(), torch.tensor(1.0, dtype=w.dtype))
+    assert (w > 0).all(), "N(0, I) supports every draw"
+    box = (torch.tensor([0.0]), torch.tensor([0.5]))
+    z, w = importance_sample(model, x, y, mu, sigma, 400, g, box)
+    outside = (z[:, 0] < 0) | (z[:, 0] > 0.5)
+    assert outside.any() and (w[outside] == 0).all() and torch.isclose(w.sum(), w.new_tensor(1.0))
+    assert log_prior(model, z, box)[outside].isneginf().all()
+    far = (torch.tensor([10.0]), torch.tensor([11.0]))
+    _, w = importance_sample(model, x, y, mu, sigma, 50, g, far)
+    assert torch.equal(w, torch.full((50,), 1 / 50, dtype=w.dtype)), "no support: q alone"
+    assert effective_sample_size(w) == pytest.approx(50)
+
+
 # --- bad input ----------------------------------------------------------------------------------
 
 def beliefs():
@@ -317,3 +372,5 @@ def test_bad_configuration_is_rejected():
         AmortizedBelief(ToyGNP(), method="exact")
     with pytest.raises(ValueError, match="refine_steps"):
         AmortizedBelief(ToyGNP(), refine_steps=-1)
+    with pytest.raises(ValueError, match="importance_samples"):
+        AmortizedBelief(ToyGNP(), importance_samples=-1)

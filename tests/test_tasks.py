@@ -26,6 +26,7 @@ from flows.sweep import (
 )
 from flows.train import train_task
 from gnp.config import Config
+from gnp.evaluation import runner
 from gnp.data import generate as gen
 from gnp.evaluation.parity import parity_table
 from gnp.evaluation.sweep import (
@@ -38,6 +39,7 @@ from gnp.evaluation.sweep import (
     timing_table,
 )
 from gnp.models import registry
+from gnp.models.datamodule import GraspDataModule
 
 CONFIG = {
     "name": "tiny-tasks", "seed": 2, "objects_per_chunk": 3,
@@ -171,7 +173,8 @@ def test_sweep_run_is_made_once_and_links_its_inputs(cfg: Config, sweep_root: Pa
     assert run.data.tags["gnp.models.boxes"] == "gnp-boxes-gnp/1,gnp-boxes-observation/1"
     assert [d.dataset.name for d in run.inputs.dataset_inputs] == [dataset[0].name]
     assert {m.model_id for m in run.inputs.model_inputs} == {models.gnp_model_id, models.observation_model_id}
-    assert (run.data.params["gnp_samples"], run.data.params["gnp_refine_steps"]) == ("32", "0")
+    assert (run.data.params["gnp_samples"], run.data.params["gnp_refine_steps"],
+            run.data.params["gnp_importance_samples"]) == ("32", "0", "0")
 
 
 @pytest.fixture(scope="module")
@@ -193,6 +196,26 @@ def test_evaluate_point_saves_records_and_its_own_times(cfg: Config, evaluated: 
     before = store.path("boxes", REPLAY_SOURCE).stat().st_mtime_ns
     assert evaluate_point.fn(cfg, dataset[0], sweep_root, "boxes", REPLAY_SOURCE, models, uri) == "gnp-ig"
     assert store.path("boxes", REPLAY_SOURCE).stat().st_mtime_ns == before  # done: not rerun
+
+
+def test_importance_weighted_gnp_points_read_the_latent_as_the_training_dynamics(
+        cfg: Config, dataset, models, tmp_path: Path, uri: str) -> None:
+    """`evaluation.gnp_importance_samples`: the GNP's weights take each object's prior box in the
+    latent's standardised coordinates, from the training objects' θ (as its training did)."""
+    assert runner.latent_stats(cfg, dataset[0], "boxes") is None, "no weights asked for"
+    weighted = cfg.model_copy(update={"evaluation": cfg.evaluation.model_copy(
+        update={"gnp_importance_samples": 64})})
+    data = GraspDataModule(dataset[0], cfg.train, "boxes", seed=cfg.seed)
+    data.setup()
+    mean, std = runner.latent_stats(weighted, dataset[0], "boxes")
+    assert (mean.tolist(), std.tolist()) == data.dynamics_stats()
+    raw = weighted.model_copy(update={"train": cfg.train.model_copy(update={"dynamics_standardise": False})})
+    assert [t.tolist() for t in runner.latent_stats(raw, dataset[0], "boxes")] == [[0.0] * 5, [1.0] * 5]
+    elbo = weighted.model_copy(update={"train": cfg.train.model_copy(update={"dynamics_weight": 0.0})})
+    assert runner.latent_stats(elbo, dataset[0], "boxes") is None, "a latent that is not θ: N(0, I)"
+    assert evaluate_point.fn(weighted, dataset[0], tmp_path, "boxes", REPLAY_SOURCE, models, uri) == "gnp-ig"
+    records = SweepStore(tmp_path).load("boxes", REPLAY_SOURCE)[0]
+    assert {0, 2} <= set(records["step"]) and records["ap"].dropna().between(0, 1).all()
 
 
 def test_reference_ap_is_kept_in_the_sweep_folder(cfg: Config, dataset, sweep_root: Path, models,

@@ -42,6 +42,12 @@ def _stats(samples: list[tuple[float, float]]) -> dict[str, float]:
     }
 
 
+def _ratios(m: dict, ref: dict) -> dict[str, float]:
+    """Mean update and IG times of `m` over those of `ref`, wall and CPU."""
+    return {f"{what}_{clock}": m[what][f"{clock}_mean"] / ref[what][f"{clock}_mean"]
+            for what in ("update", "ig") for clock in ("wall", "cpu")}
+
+
 def _timed(fn: Callable[[], object]) -> tuple[float, float]:
     wall, cpu = time.perf_counter(), time.process_time()
     fn()
@@ -76,9 +82,12 @@ def run(
     n_updates: int = 25,
     pool_size: int = 20,
     seed: int = 0,
+    importance_samples: Sequence[int] = (2048,),
 ) -> dict:
-    """Seconds per belief update and per IG scoring of a pool of `pool_size`, for the GNP belief
-    and for each particle-filter method and size, with PF/GNP ratios of the means."""
+    """Seconds per belief update and per IG scoring of a pool of `pool_size`, for the GNP belief,
+    the GNP belief with each number of importance-weighted draws (`gnp_importance`, its prior
+    N(0, I): the cost does not depend on it) and each particle-filter method and size, with
+    their ratios of the means to the plain GNP's."""
     def measure(belief: Belief, score: Callable, pf: bool, objs: Sequence[BenchObject], n: int):
         return _measure(belief, score, objs, pf, n, pool_size, seed)
 
@@ -88,6 +97,13 @@ def run(
         gnp = AmortizedBelief(model, seed=seed)
         measure(gnp, info_gain.score, False, objects[:1], 1)  # warm-up, not reported
         result = {"gnp": measure(gnp, info_gain.score, False, objects, n_updates)}
+        result["gnp_importance"] = {}
+        for k in importance_samples:
+            weighted = AmortizedBelief(model, seed=seed, importance_samples=k)
+            measure(weighted, info_gain.score, False, objects[:1], 1)
+            m = measure(weighted, info_gain.score, False, objects, n_updates)
+            m["ratio"] = _ratios(m, result["gnp"])
+            result["gnp_importance"][str(k)] = m
         pf: dict[str, dict] = {}
         for method in methods:
             pf[method] = {}
@@ -95,18 +111,15 @@ def run(
                 belief = ParticleFilter(likelihood, prior_low, prior_high, n, method, seed)
                 measure(belief, bald.score, True, objects[:1], 1)
                 m = measure(belief, bald.score, True, objects, n_updates)
-                ref = result["gnp"]
-                m["ratio"] = {
-                    f"{what}_{clock}": m[what][f"{clock}_mean"] / ref[what][f"{clock}_mean"]
-                    for what in ("update", "ig") for clock in ("wall", "cpu")
-                }
+                m["ratio"] = _ratios(m, result["gnp"])
                 pf[method][str(n)] = m
         result["pf"] = pf
     finally:
         torch.set_num_threads(threads)
     result["config"] = {
         "threads": 1, "n_objects": len(objects), "n_updates": n_updates, "pool_size": pool_size,
-        "n_particles": list(n_particles), "methods": list(methods), "torch": torch.__version__,
+        "n_particles": list(n_particles), "methods": list(methods),
+        "importance_samples": list(importance_samples), "torch": torch.__version__,
     }
     return result
 

@@ -14,14 +14,18 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 import torch
+from torch import Tensor
 
 from gnp.acquisition import STRATEGIES
+from gnp.config import Config
 from gnp.data.dataset import GraspDataset
 from gnp.evaluation.adaptation import ObjectGrasps, adapt
 from gnp.evaluation.names import STEP_METRICS
 from gnp.inference.amortized import AmortizedBelief
 from gnp.inference.models import GNPModel, ObservationLikelihood
 from gnp.inference.particle_filter import ParticleFilter, prior_box
+from gnp.models.config import DYNAMICS_DIM
+from gnp.models.datamodule import training_dynamics_stats
 from gnp.models.gnp import GNP, ObservationModel
 from gnp.planning import PLANNERS
 
@@ -98,21 +102,44 @@ def prepare(root, gnp: GNP, observation: ObservationModel, max_objects: int | No
     return TestSet(ids, out_gnp, out_pf, boxes, dynamics)
 
 
+def latent_stats(cfg: Config, dataset_root, family: str) -> tuple[Tensor, Tensor] | None:
+    """θ's (mean, std) by which the GNP's latent reads as the dynamics, for its importance
+    weights' prior box; None when it does not (no dynamics term) or no weights are asked for."""
+    if not cfg.evaluation.gnp_importance_samples or cfg.train.dynamics_weight == 0:
+        return None
+    if not cfg.train.dynamics_standardise:
+        return torch.zeros(DYNAMICS_DIM), torch.ones(DYNAMICS_DIM)
+    mean, std = training_dynamics_stats(dataset_root, family)
+    return torch.tensor(mean), torch.tensor(std)
+
+
+def latent_box(box: tuple[Tensor, Tensor], stats: tuple[Tensor, Tensor]) -> tuple[Tensor, Tensor]:
+    """A prior box on θ `(low, high)` in the latent's standardised coordinates (θ − mean) / std."""
+    mean, std = stats
+    return (box[0] - mean) / std, (box[1] - mean) / std
+
+
 def run(point: Point, tests: TestSet, gnp: GNP, observation: ObservationModel, steps: set[int],
         n_steps: int, pool_size: int, seed: int, force_range: tuple[float, float],
         replays: dict[str, list[int]] | None = None, gnp_samples: int = 32,
-        gnp_refine_steps: int = 0) -> tuple[pd.DataFrame, dict[str, list[int]]]:
+        gnp_refine_steps: int = 0, gnp_importance_samples: int = 0,
+        latent_stats: tuple[Tensor, Tensor] | None = None) -> tuple[pd.DataFrame, dict[str, list[int]]]:
     """Per-object, per-step records of one point, and the grasps each object acquired;
     `force_range` is the dataset's `grasps.force`, the min-force task's reward range;
-    `gnp_samples` and `gnp_refine_steps` configure the GNP belief (`AmortizedBelief`)."""
+    `gnp_samples`, `gnp_refine_steps` and `gnp_importance_samples` configure the GNP belief
+    (`AmortizedBelief`). `latent_stats` = (mean, std) of θ when the GNP's first latent dims read
+    as the standardised dynamics: its importance weights then take each object's prior box there
+    (`latent_box`), else N(0, I)."""
     rows, acquired = [], {}
     likelihood = ObservationLikelihood(observation)
     model = GNPModel(gnp)
     for i, object_id in enumerate(tests.object_ids):
         object_seed = int(np.random.SeedSequence([seed, i]).generate_state(1)[0])
         if point.belief == "gnp":
+            box = None if latent_stats is None else latent_box(tests.prior_boxes[i], latent_stats)
             belief = AmortizedBelief(model, n_samples=gnp_samples, seed=object_seed,
-                                     refine_steps=gnp_refine_steps)
+                                     refine_steps=gnp_refine_steps,
+                                     importance_samples=gnp_importance_samples, prior_box=box)
             obj = tests.gnp[i]
         else:
             low, high = tests.prior_boxes[i]

@@ -57,7 +57,8 @@ def sweep_params(cfg: Config) -> dict[str, str]:
     ev = cfg.evaluation
     return {"seed": str(cfg.seed), "n_steps": str(ev.n_steps), "steps": ",".join(map(str, ev.steps)),
             "max_objects": str(ev.max_objects), "pool_size": str(ev.pool_size),
-            "gnp_samples": str(ev.gnp_samples), "gnp_refine_steps": str(ev.gnp_refine_steps)}
+            "gnp_samples": str(ev.gnp_samples), "gnp_refine_steps": str(ev.gnp_refine_steps),
+            "gnp_importance_samples": str(ev.gnp_importance_samples)}
 
 
 def references_name(family: str) -> str:

@@ -13,6 +13,7 @@ import torch
 from torch import Tensor
 
 from gnp.inference.belief import AmortizedModel, Belief, check_grasps, check_labels
+from gnp.inference.importance import effective_sample_size, importance_sample
 from gnp.inference.refine import refine
 
 PREDICT_METHODS = ("mc", "mean")
@@ -31,11 +32,19 @@ class AmortizedBelief(Belief):
     ("mean", deterministic). With `refine_steps` > 0, each update then refines q by that many
     gradient steps on the ELBO of the whole history (`gnp.inference.refine`); the pooled features,
     hence information gain's hypothetical posteriors, stay the encoder's.
+
+    With `importance_samples` = K > 0, each update then draws K z from (widened) q and weights
+    them by the decoder's likelihood of the whole history (`gnp.inference.importance`): the
+    belief's predictions, mean and samples are the weighted draws' (`n_samples` no longer applies
+    to "mc"), while `posterior` and `entropy` stay q's, the Gaussian information gain works with.
+    `prior_box` = (low, high) over the first latent dims makes the prior uniform there (the
+    particle filter's, for a latent that reads as the standardised dynamics); None = N(0, I).
     """
 
     def __init__(
         self, model: AmortizedModel, n_samples: int = 32, method: str = "mc", seed: int = 0,
-        refine_steps: int = 0,
+        refine_steps: int = 0, importance_samples: int = 0,
+        prior_box: tuple[Tensor, Tensor] | None = None,
     ):
         if method not in PREDICT_METHODS:
             raise ValueError(f"method must be one of {PREDICT_METHODS}, got {method!r}")
@@ -43,7 +52,11 @@ class AmortizedBelief(Belief):
             raise ValueError(f"n_samples must be at least 1, got {n_samples}")
         if refine_steps < 0:
             raise ValueError(f"refine_steps must be at least 0, got {refine_steps}")
+        if importance_samples < 0:
+            raise ValueError(f"importance_samples must be at least 0, got {importance_samples}")
         self.refine_steps = refine_steps
+        self.importance_samples = importance_samples
+        self.prior_box = prior_box
         self.model = model
         self.n_samples = n_samples
         self.method = method
@@ -58,6 +71,8 @@ class AmortizedBelief(Belief):
         self._dx: int | None = None
         self._history: list[tuple[Tensor, Tensor]] = []
         self._mu, self._sigma = self.model.prior(())
+        self._draws: Tensor | None = None
+        self._weights: Tensor | None = None
 
     def update(self, grasps: Tensor, labels: Tensor) -> None:
         n = self.validate(grasps)
@@ -70,25 +85,42 @@ class AmortizedBelief(Belief):
         self.pooled = new
         self.n_observed += n
         self._dx = grasps.shape[1]
+        if not (self.refine_steps or self.importance_samples):
+            return
+        self._history.append((grasps.detach(), labels.detach()))
+        history = [torch.cat(parts) for parts in zip(*self._history)]
         if self.refine_steps:
-            self._history.append((grasps.detach(), labels.detach()))
-            history = [torch.cat(parts) for parts in zip(*self._history)]
             self._mu, self._sigma = refine(self.model, *history, self._mu, self._sigma,
                                            self.refine_steps, self.generator)
+        if self.importance_samples:
+            with torch.inference_mode():
+                self._draws, self._weights = importance_sample(
+                    self.model, *history, self._mu, self._sigma, self.importance_samples,
+                    self.generator, self.prior_box)
 
     def posterior(self) -> tuple[Tensor, Tensor]:
         """`(mu, sigma)` `[d]` of q(z | D) for the whole history (the prior when it is empty)."""
         return self._mu, self._sigma
 
     def mean(self) -> Tensor:
+        if self._draws is not None:
+            return (self._weights @ self._draws.double()).to(self._draws.dtype)
         return self._mu
 
     def sample(self, n: int) -> Tensor:
+        if self._draws is not None:
+            idx = torch.multinomial(self._weights, n, replacement=True, generator=self.generator)
+            return self._draws[idx]
         eps = torch.randn(n, self._mu.shape[-1], generator=self.generator, dtype=self._mu.dtype)
         return self._mu + self._sigma * eps
 
     def entropy(self) -> float:
+        """Entropy of q (the encoder's Gaussian, refined if asked), also with importance weights."""
         return float(gaussian_entropy(self._sigma))
+
+    def ess(self) -> float | None:
+        """Effective sample size of the importance weights; None without them (or grasps)."""
+        return None if self._weights is None else effective_sample_size(self._weights)
 
     @torch.inference_mode()
     def probabilities(self, params: Tensor, grasps: Tensor) -> Tensor:
@@ -103,7 +135,10 @@ class AmortizedBelief(Belief):
         if method not in PREDICT_METHODS:
             raise ValueError(f"method must be one of {PREDICT_METHODS}, got {method!r}")
         if method == "mean":
-            return self.probabilities(self._mu.unsqueeze(0), grasps)[0]
+            return self.probabilities(self.mean().unsqueeze(0), grasps)[0]
+        if self._draws is not None:
+            p = self.probabilities(self._draws, grasps)
+            return (self._weights @ p.double()).to(p.dtype)
         return self.probabilities(self.sample(n_samples or self.n_samples), grasps).mean(0)
 
     def validate(self, grasps: Tensor, what: str = "grasps") -> int:

@@ -153,6 +153,17 @@ def validation_batch(pairs: list[tuple[Item, Item]]) -> Item:
                   [_take(v, slice(n_targets)) for v in held_out])
 
 
+def training_dynamics_stats(root: str | Path, family: str | None = None) -> tuple[list[float], list[float]]:
+    """`GraspDataModule.dynamics_stats` without setting one up: the (family's) training objects'
+    θ mean and std, which a GNP trained with `train.dynamics_standardise` reads its latent by."""
+    families = None if family is None else (family,)
+    return _moments(GraspDataset(root, "train", ("train",), families).dynamics)
+
+
+def _moments(dynamics: Tensor) -> tuple[list[float], list[float]]:
+    return dynamics.mean(0).tolist(), dynamics.std(0).tolist()
+
+
 class GraspDataModule(L.LightningDataModule):
     """Training objects of a dataset folder (optionally one family), batched for Eq. 1."""
 
@@ -171,8 +182,7 @@ class GraspDataModule(L.LightningDataModule):
         """Mean and standard deviation of the training objects' normalised dynamics θ."""
         if self.train_set is None:
             raise RuntimeError("dynamics_stats: call setup() first")
-        d = self.train_set.dynamics
-        return d.mean(0).tolist(), d.std(0).tolist()
+        return _moments(self.train_set.dynamics)
 
     def setup(self, stage: str | None = None) -> None:
         """Read the dataset (once); `DatasetError` if it lacks columns, objects or val grasps."""
