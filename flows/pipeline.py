@@ -63,7 +63,7 @@ def pipeline_flow(cfg: Config, tracking_uri: str | None = None, workers: int | N
     trained = train_flow(cfg, dataset, tracking_uri)
     models = registered(trained)
     result = sweep_flow.with_options(task_runner=task_runner(cfg.runner, workers))(
-        cfg, dataset, models, None, tracking_uri)
+        cfg, dataset, models, None, tracking_uri, workers)
     report = {"dataset": str(dataset), "models": {k: v.gnp for k, v in models.items()},
               "observation_models": {k: v.observation for k, v in models.items()},
               "sweep": result["sweep_root"], "figures": result["figures"],

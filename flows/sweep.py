@@ -39,6 +39,8 @@ from gnp.evaluation.sweep import (
     DEMO_FILE,
     DONE_FILE,
     REPLAY_SOURCE,
+    WHOLE,
+    Shard,
     SweepStore,
     figure_note,
     metrics_table,
@@ -52,13 +54,14 @@ from gnp.models.registry import FamilyModels
 from gnp.runtime import task_runner
 
 
-@task(name="evaluate-point", task_run_name="{family}-{point.key}", retries=1, cache_policy=NO_CACHE)
+@task(name="evaluate-point", task_run_name="{family}-{point.key}-{shard[0]}of{shard[1]}", retries=1,
+      cache_policy=NO_CACHE)
 def evaluate_point(cfg: Config, dataset_root: Path, sweep_root: Path, family: str, point: runner.Point,
-                   models: FamilyModels, tracking_uri: str | None = None) -> str:
-    """Evaluate one point on the family's test objects and save its records and the time it
-    ran (unless done); returns the point's key."""
+                   models: FamilyModels, tracking_uri: str | None = None, shard: Shard = WHOLE) -> str:
+    """Evaluate one point (or one object shard of it) on the family's test objects and save its
+    records and the time it ran (unless done); returns the point's key."""
     store = SweepStore(sweep_root)
-    if store.done(family, point):
+    if store.done(family, point, shard):
         return point.key
     torch.set_num_threads(1)
     start = time.time()
@@ -69,9 +72,16 @@ def evaluate_point(cfg: Config, dataset_root: Path, sweep_root: Path, family: st
     records, acquired = runner.run(point, tests, gnp, observation, set(ev.steps), ev.n_steps,
                                    ev.pool_size, cfg.seed, cfg.grasps.force, replays,
                                    ev.gnp_samples, ev.gnp_refine_steps, ev.gnp_importance_samples,
-                                   runner.latent_stats(cfg, dataset_root, family))
-    store.save_times(family, point, start, time.time())
-    store.save(family, point, records, acquired)
+                                   runner.latent_stats(cfg, dataset_root, family), shard)
+    store.save_times(family, point, start, time.time(), shard)
+    store.save(family, point, records, acquired, shard)
+    return point.key
+
+
+@task(name="merge-point", task_run_name="{family}-{point.key}-merge", cache_policy=NO_CACHE)
+def merge_point(sweep_root: Path, family: str, point: runner.Point, n: int) -> str:
+    """Join a point's `n` finished object shards into the point (`SweepStore.merge`)."""
+    SweepStore(sweep_root).merge(family, point, n)
     return point.key
 
 
@@ -113,11 +123,14 @@ figures_and_tables = task(name="sweep-figures", cache_policy=NO_CACHE)(mlflow_ru
 
 @flow(name="sweep")
 def sweep_flow(cfg: Config, dataset_root: Path, models: dict[str, FamilyModels], out: Path | None = None,
-               tracking_uri: str | None = None) -> dict:
+               tracking_uri: str | None = None, shards: int | None = None) -> dict:
     """Run (or resume) every sweep point, log the runs, write figures 4–9 and the Fig. 10 table.
 
     `models` maps each family to evaluate to its registered pair (`gnp.models.registry`): as in
-    the paper, each family is evaluated with the models trained on it.
+    the paper, each family is evaluated with the models trained on it. Each point runs as
+    `shards` object shards (default: `runner.workers`), so that the filter replaying the GNP's
+    grasps, the slowest point and the last to start, uses every worker; the records do not depend
+    on it.
     """
     logger = get_run_logger()
     known = [f.name for f in cfg.families]
@@ -139,12 +152,17 @@ def sweep_flow(cfg: Config, dataset_root: Path, models: dict[str, FamilyModels],
     todo = [(fam, point) for fam in families for point in points(cfg)]
     pending = [(fam, point) for fam, point in todo if not store.done(fam, point)]
     logger.info(f"sweep {sid}: {len(todo)} points, {len(todo) - len(pending)} already done -> {sweep_root}")
+    n = shards or cfg.runner.workers
+    if n < 1:
+        raise ConfigError(f"sweep: shards must be at least 1, got {n}")
     futures = {}
     for fam, point in pending:
         source = futures.get((fam, REPLAY_SOURCE)) if point.replay else None
-        futures[(fam, point)] = evaluate_point.submit(cfg, dataset_root, sweep_root, fam, point,
-                                                      models[fam], uri,
-                                                      wait_for=[source] if source is not None else [])
+        after = [source] if source is not None else []
+        parts = [evaluate_point.submit(cfg, dataset_root, sweep_root, fam, point, models[fam], uri,
+                                       (k, n) if n > 1 else WHOLE, wait_for=after) for k in range(n)]
+        futures[(fam, point)] = parts[0] if n == 1 else merge_point.submit(sweep_root, fam, point, n,
+                                                                           wait_for=parts)
     levels = {fam: reference_levels.submit(cfg, dataset_root, sweep_root, fam, models[fam], uri)
               for fam in families if store.read_table(references_name(fam)) is None}
     finished = len(todo) - len(pending)
@@ -184,4 +202,4 @@ def sweep(cfg: Config, dataset_root: Path, models: dict[str, FamilyModels], out:
           workers: int | None = None, tracking_uri: str | None = None) -> dict:
     """Run the sweep flow on the config's runner, with `workers` processes if given."""
     runner_ = task_runner(cfg.runner, workers)
-    return sweep_flow.with_options(task_runner=runner_)(cfg, dataset_root, models, out, tracking_uri)
+    return sweep_flow.with_options(task_runner=runner_)(cfg, dataset_root, models, out, tracking_uri, workers)

@@ -21,6 +21,7 @@ from flows.sweep import (
     evaluate_point,
     figures_and_tables,
     log_points,
+    merge_point,
     parent_run,
     reference_levels,
 )
@@ -196,6 +197,32 @@ def test_evaluate_point_saves_records_and_its_own_times(cfg: Config, evaluated: 
     before = store.path("boxes", REPLAY_SOURCE).stat().st_mtime_ns
     assert evaluate_point.fn(cfg, dataset[0], sweep_root, "boxes", REPLAY_SOURCE, models, uri) == "gnp-ig"
     assert store.path("boxes", REPLAY_SOURCE).stat().st_mtime_ns == before  # done: not rerun
+
+
+def test_a_point_in_object_shards_merges_into_its_unsharded_records(cfg: Config, evaluated, sweep_root: Path,
+                                                                    dataset, models, uri: str,
+                                                                    tmp_path: Path) -> None:
+    whole = SweepStore(sweep_root).load("boxes", REPLAY_SOURCE)
+    store = SweepStore(tmp_path)
+    for k in (1, 0):
+        assert evaluate_point.fn(cfg, dataset[0], tmp_path, "boxes", REPLAY_SOURCE, models, uri, (k, 2)) == "gnp-ig"
+        assert store.done("boxes", REPLAY_SOURCE, (k, 2)) and not store.done("boxes", REPLAY_SOURCE)
+    first = store.load("boxes", REPLAY_SOURCE, (0, 2))[0]
+    assert first["object_id"].unique().tolist() == [whole[0]["object_id"].iloc[0]]
+    spans = [store.times("boxes", REPLAY_SOURCE, (k, 2)) for k in (0, 1)]
+    assert merge_point.fn(tmp_path, "boxes", REPLAY_SOURCE, 2) == "gnp-ig"
+    merged = store.load("boxes", REPLAY_SOURCE)
+    clocks = ["update_wall_s", "update_cpu_s"]
+    pd.testing.assert_frame_equal(merged[0].drop(columns=clocks), whole[0].drop(columns=clocks))
+    assert list(merged[1].items()) == list(whole[1].items()), "same grasps, objects in test-set order"
+    assert store.times("boxes", REPLAY_SOURCE) == (spans[1][0], spans[0][1])
+    assert not list((tmp_path / "points").glob("*shard*")), "shards removed once merged"
+    assert store.done("boxes", REPLAY_SOURCE, (0, 2)), "a whole point has every shard done"
+    with pytest.raises(FileNotFoundError, match=r"gnp-ig lacks shards \[1\] of 3"):
+        other = SweepStore(tmp_path / "other")
+        evaluate_point.fn(cfg, dataset[0], tmp_path / "other", "boxes", REPLAY_SOURCE, models, uri, (0, 3))
+        evaluate_point.fn(cfg, dataset[0], tmp_path / "other", "boxes", REPLAY_SOURCE, models, uri, (2, 3))
+        other.merge("boxes", REPLAY_SOURCE, 3)
 
 
 def test_importance_weighted_gnp_points_read_the_latent_as_the_training_dynamics(

@@ -123,17 +123,22 @@ def run(point: Point, tests: TestSet, gnp: GNP, observation: ObservationModel, s
         n_steps: int, pool_size: int, seed: int, force_range: tuple[float, float],
         replays: dict[str, list[int]] | None = None, gnp_samples: int = 32,
         gnp_refine_steps: int = 0, gnp_importance_samples: int = 0,
-        latent_stats: tuple[Tensor, Tensor] | None = None) -> tuple[pd.DataFrame, dict[str, list[int]]]:
+        latent_stats: tuple[Tensor, Tensor] | None = None,
+        shard: tuple[int, int] = (0, 1)) -> tuple[pd.DataFrame, dict[str, list[int]]]:
     """Per-object, per-step records of one point, and the grasps each object acquired;
     `force_range` is the dataset's `grasps.force`, the min-force task's reward range;
     `gnp_samples`, `gnp_refine_steps` and `gnp_importance_samples` configure the GNP belief
     (`AmortizedBelief`). `latent_stats` = (mean, std) of θ when the GNP's first latent dims read
     as the standardised dynamics: its importance weights then take each object's prior box there
-    (`latent_box`), else N(0, I)."""
+    (`latent_box`), else N(0, I). `shard` = (k, n) runs only the objects k, k + n, k + 2n, ...:
+    each object's seed is its place in the whole test set, so the shards of a point together
+    hold exactly its unsharded records."""
     rows, acquired = [], {}
     likelihood = ObservationLikelihood(observation)
     model = GNPModel(gnp)
-    for i, object_id in enumerate(tests.object_ids):
+    k, n = shard
+    for i in range(k, len(tests.object_ids), n):
+        object_id = tests.object_ids[i]
         object_seed = int(np.random.SeedSequence([seed, i]).generate_state(1)[0])
         if point.belief == "gnp":
             box = None if latent_stats is None else latent_box(tests.prior_boxes[i], latent_stats)

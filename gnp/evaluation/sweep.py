@@ -1,8 +1,9 @@
 """The sweep: which points exist, its identity, where finished points live, and its tables.
 
 A point is a `Point`; its per-object records are saved as `points/<family>--<key>.parquet`
-(atomic), so an interrupted sweep reruns only the points that are missing. PF points that replay
-the GNP's grasps wait for the GNP IG point of the same family.
+(atomic), so an interrupted sweep reruns only the points that are missing. A point may run as
+object shards, merged when all are done (so a slow point keeps every worker busy). PF points that
+replay the GNP's grasps wait for the GNP IG point of the same family.
 """
 
 from __future__ import annotations
@@ -23,6 +24,9 @@ if TYPE_CHECKING:
     from gnp.models.registry import FamilyModels
 
 REPLAY_SOURCE = Point("gnp", "ig")
+Shard = tuple[int, int]
+"""(k, n): the k-th of a point's n object shards."""
+WHOLE: Shard = (0, 1)
 DONE_FILE = "sweep.json"
 """Written when a sweep has finished: a rerun returns it and does nothing else."""
 PARENT_FILE = "parent_run_id"
@@ -67,42 +71,79 @@ def references_name(family: str) -> str:
 
 
 class SweepStore:
-    """Finished points of one sweep on disk: records and acquired grasps per point and family."""
+    """Finished points of one sweep on disk: records and acquired grasps per point and family.
+
+    A point evaluated in `n` shards (`gnp.evaluation.runner.run`'s `shard`) keeps each shard's
+    files under `<key>.shard-<k>-of-<n>` until `merge` joins them into the point's own.
+    """
 
     def __init__(self, root: Path):
         self.root = Path(root)
         (self.root / "points").mkdir(parents=True, exist_ok=True)
 
-    def _path(self, family: str, point: Point, suffix: str) -> Path:
-        return self.root / "points" / f"{family}--{point.key}{suffix}"
+    def _path(self, family: str, point: Point, suffix: str, shard: Shard = WHOLE) -> Path:
+        part = "" if shard == WHOLE else f".shard-{shard[0]}-of-{shard[1]}"
+        return self.root / "points" / f"{family}--{point.key}{part}{suffix}"
 
-    def done(self, family: str, point: Point) -> bool:
-        return self._path(family, point, ".parquet").is_file() and \
-            self._path(family, point, ".acquired.json").is_file()
+    def done(self, family: str, point: Point, shard: Shard = WHOLE) -> bool:
+        """The point is finished, or, for a shard, that shard is (or the whole point)."""
+        def finished(part: Shard) -> bool:
+            return self._path(family, point, ".parquet", part).is_file() and \
+                self._path(family, point, ".acquired.json", part).is_file()
+        return finished(WHOLE) or finished(shard)
 
-    def save(self, family: str, point: Point, records: pd.DataFrame, acquired: dict) -> None:
+    def save(self, family: str, point: Point, records: pd.DataFrame, acquired: dict,
+             shard: Shard = WHOLE) -> None:
         """Write the acquired grasps, then the records: records present means the point is done."""
         for suffix, write in ((".acquired.json", lambda f: json.dump(acquired, f)),
                               (".parquet", lambda f: records.to_parquet(f, index=False))):
-            with open_atomic(self._path(family, point, suffix), "wb" if suffix == ".parquet" else "w") as f:
+            with open_atomic(self._path(family, point, suffix, shard),
+                             "wb" if suffix == ".parquet" else "w") as f:
                 write(f)
 
-    def load(self, family: str, point: Point) -> tuple[pd.DataFrame, dict]:
-        records = pd.read_parquet(self._path(family, point, ".parquet"))
-        acquired = json.loads(self._path(family, point, ".acquired.json").read_text())
+    def load(self, family: str, point: Point, shard: Shard = WHOLE) -> tuple[pd.DataFrame, dict]:
+        records = pd.read_parquet(self._path(family, point, ".parquet", shard))
+        acquired = json.loads(self._path(family, point, ".acquired.json", shard).read_text())
         return records, acquired
 
-    def save_times(self, family: str, point: Point, start: float, end: float) -> None:
+    def save_times(self, family: str, point: Point, start: float, end: float, shard: Shard = WHOLE) -> None:
         """When the point's evaluation ran (Unix seconds): its evaluate runs' start and end."""
-        with open_atomic(self._path(family, point, ".times.json")) as f:
+        with open_atomic(self._path(family, point, ".times.json", shard)) as f:
             json.dump({"start": start, "end": end}, f)
 
-    def times(self, family: str, point: Point) -> tuple[float, float] | None:
-        path = self._path(family, point, ".times.json")
+    def times(self, family: str, point: Point, shard: Shard = WHOLE) -> tuple[float, float] | None:
+        path = self._path(family, point, ".times.json", shard)
         if not path.is_file():
             return None
         t = json.loads(path.read_text())
         return t["start"], t["end"]
+
+    def merge(self, family: str, point: Point, n: int) -> None:
+        """Join the point's `n` finished shards into its own files, objects in test-set order
+        (shard k held objects k, k + n, ...), from the first shard's start to the last one's end;
+        then remove the shards. A point already whole is left as it is."""
+        if self.done(family, point):
+            return
+        shards = [(k, n) for k in range(n)]
+        missing = [k for k, _ in shards if not self.done(family, point, (k, n))]
+        if missing:
+            raise FileNotFoundError(f"sweep {self.root}: {family} {point.key} lacks shards {missing} of {n}")
+        frames, place, acquired = [], {}, {}
+        for k, _ in shards:
+            records, grasps = self.load(family, point, (k, n))
+            frames.append(records)
+            place |= {object_id: k + j * n for j, object_id in enumerate(grasps)}
+            acquired |= grasps
+        records = pd.concat([f for f in frames if len(f)] or frames[:1], ignore_index=True)
+        records = records.iloc[records["object_id"].map(place).argsort(kind="stable")].reset_index(drop=True)
+        acquired = {object_id: acquired[object_id] for object_id in sorted(acquired, key=place.get)}
+        spans = [t for k, _ in shards if (t := self.times(family, point, (k, n))) is not None]
+        if spans:
+            self.save_times(family, point, min(s for s, _ in spans), max(e for _, e in spans))
+        self.save(family, point, records, acquired)
+        for k, _ in shards:
+            for suffix in (".parquet", ".acquired.json", ".times.json"):
+                self._path(family, point, suffix, (k, n)).unlink(missing_ok=True)
 
     def path(self, family: str, point: Point) -> Path:
         return self._path(family, point, ".parquet")
