@@ -1,0 +1,9 @@
+# shapenet_cpu_200_test (the paper's max-pool encoder, same dataset and observation model) with the
+# importance-weighted posterior of shapenet_cpu_pool_max_mean_importance: 2,048 draws from the
+# encoder's q (widened 1.5x) weighted by the decoder's likelihood of the history under the particle
+# filter's prior box (docs/design.md §6, "importance-weighted posterior"). A second encoder,
+# trained separately, to tell whether the weights' parity with the filter holds beyond one training.
+extends: shapenet_cpu_200_test.yaml
+name: shapenet_cpu_200_test_importance
+evaluation:
+  gnp_importance_samples: 2048
