@@ -13,3 +13,4 @@ families:
     dynamics_per_geometry: 4
 evaluation:
   particle_counts: [10000]
+  gnp_importance_samples: 0  # the one-pass posterior it was measured with (shapenet_cpu now weights)
