@@ -6,6 +6,8 @@
 # its filter, took this one further from it (README, "Results on shapenet_cpu"). Its belief is the
 # importance-weighted posterior (2,048 draws from q weighted by the decoder's likelihood, design §6):
 # the one-pass posterior trailed the 10,000-particle filter by up to 0.07; the weights meet it.
+# Information gain scores those weighted draws (design §7): with the encoder's Gaussians instead it
+# trailed random after 2 grasps.
 extends: shapenet_cpu_elbo.yaml
 name: shapenet_cpu
 train:
@@ -16,3 +18,4 @@ train:
 evaluation:
   gnp_samples: 512
   gnp_importance_samples: 2048
+  gnp_information_gain: weighted

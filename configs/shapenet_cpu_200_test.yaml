@@ -14,3 +14,4 @@ families:
 evaluation:
   particle_counts: [10000]
   gnp_importance_samples: 0  # the one-pass posterior it was measured with (shapenet_cpu now weights)
+  gnp_information_gain: encoder  # and information gain from the encoder's Gaussians

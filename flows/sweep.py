@@ -72,6 +72,7 @@ def evaluate_point(cfg: Config, dataset_root: Path, sweep_root: Path, family: st
     records, acquired = runner.run(point, tests, gnp, observation, set(ev.steps), ev.n_steps,
                                    ev.pool_size, cfg.seed, cfg.grasps.force, replays,
                                    ev.gnp_samples, ev.gnp_refine_steps, ev.gnp_importance_samples,
+                                   ev.gnp_information_gain,
                                    runner.latent_stats(cfg, dataset_root, family), shard)
     store.save_times(family, point, start, time.time(), shard)
     store.save(family, point, records, acquired, shard)

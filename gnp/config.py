@@ -165,6 +165,11 @@ class EvaluationConfig(_Strict):
     docs/design.md §6); 0 = the encoder's posterior alone, the paper's. The prior is the particle
     filter's box on the latent dims that read as the dynamics when the GNP learned them
     (`train.dynamics_weight` > 0), else N(0, I)."""
+    gnp_information_gain: Literal["encoder", "weighted"] = "encoder"
+    """Which posterior the GNP's information gain measures (`gnp.acquisition.info_gain`):
+    "encoder", the encoder's Gaussian q(z | D ∪ (a, y)) for either outcome of each candidate (the
+    paper's Eq. 2), or "weighted", the importance-weighted draws that make its predictions (the
+    mutual information of outcome and z, as the particle filter's; needs gnp_importance_samples)."""
     max_objects: int | None = Field(default=None, ge=1)
     """Evaluate only the first test objects (CPU configs); None = all."""
     strategies: tuple[Literal["random", "ig"], ...] = ("random", "ig")
@@ -201,6 +206,9 @@ class EvaluationConfig(_Strict):
             raise ValueError(f"steps: {bad} outside 0..n_steps ({self.n_steps})")
         if any(n < 1 for n in self.particle_counts):
             raise ValueError("particle_counts: each must be at least 1")
+        if self.gnp_information_gain == "weighted" and not self.gnp_importance_samples:
+            raise ValueError("gnp_information_gain: 'weighted' measures the importance-weighted "
+                             "draws, so it needs gnp_importance_samples > 0")
         return self
 
 
@@ -230,7 +238,8 @@ UNHASHED_DEFAULTS: dict[str, dict[str, object]] = {
     "model": {"encoder_pool": "max"},
     "train": {"synthetic_fraction": 0.0, "from_observation": "no", "kl_ramp": None,
               "rotation": "none"},
-    "evaluation": {"gnp_samples": 32, "gnp_refine_steps": 0, "gnp_importance_samples": 0}}
+    "evaluation": {"gnp_samples": 32, "gnp_refine_steps": 0, "gnp_importance_samples": 0,
+                   "gnp_information_gain": "encoder"}}
 """Fields added after sweeps were published, left out of the hash at these values (their
 defaults, what those sweeps ran), so that every earlier config keeps its hash and sweep ID."""
 

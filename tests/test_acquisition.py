@@ -116,6 +116,44 @@ def test_bald_equals_brute_force_and_is_non_negative():
         assert float(bald.score(pf_belief(seed % 5, seed=seed, n=200), pool).min()) > -1e-12
 
 
+@pytest.mark.parametrize("n_observed", [0, 6])
+def test_weighted_information_gain_is_the_mutual_information_of_the_weighted_draws(n_observed):
+    """`information_gain="weighted"`: IG is I(y; z) under the belief's importance-weighted draws
+    (before a grasp, q's prior draws with equal weights), by explicit loops, and never negative."""
+    belief = gnp_belief(n_observed, seed=n_observed, importance_samples=64,
+                        information_gain="weighted")
+    candidates, _ = data(5, seed=98)
+    state = belief.generator.get_state()
+    gains = info_gain.score(belief, candidates)
+    belief.generator.set_state(state)
+    z, w = belief.weighted_draws()
+    if n_observed:
+        assert not torch.allclose(w, torch.full_like(w, 1 / 64)), "the history weights the draws"
+
+    def h(p: float) -> float:
+        return -sum(q * math.log(q) for q in (p, 1 - p) if q > 0)
+
+    expected = []
+    for j in range(5):
+        with torch.inference_mode():
+            ps = [float(belief.model.logits(candidates[j : j + 1], z[k : k + 1]).sigmoid())
+                  for k in range(64)]
+        marginal = sum(float(w[k]) * ps[k] for k in range(64))
+        expected.append(h(marginal) - sum(float(w[k]) * h(ps[k]) for k in range(64)))
+    assert torch.allclose(gains, torch.tensor(expected, dtype=torch.float64), atol=1e-6)
+    assert float(gains.min()) > -1e-12
+    encoder = gnp_belief(n_observed, seed=n_observed, importance_samples=64)
+    assert not torch.allclose(info_gain.score(encoder, candidates), gains), \
+        "the default measures the encoder's Gaussian posteriors"
+
+
+def test_weighted_information_gain_needs_the_importance_weights():
+    with pytest.raises(ValueError, match="importance_samples"):
+        AmortizedBelief(ToyGNP(), information_gain="weighted")
+    with pytest.raises(ValueError, match="information_gain must be one of"):
+        AmortizedBelief(ToyGNP(), importance_samples=8, information_gain="bald")
+
+
 def test_ig_strategy_dispatches_on_the_belief_and_choose_takes_the_argmax():
     candidates, _ = data(20, seed=7)
     rng = torch.Generator().manual_seed(0)
@@ -228,12 +266,13 @@ def test_benchmark_reports_update_and_ig_times():
         model, likelihood, objects, [-1.0] * 5, [1.0] * 5, n_particles=(10, 100), n_updates=2,
         pool_size=5, importance_samples=(64,),
     )
-    assert set(result) == {"gnp", "gnp_importance", "pf", "config"}
+    assert set(result) == {"gnp", "gnp_importance", "gnp_importance_weighted_ig", "pf", "config"}
     stats = {"wall_mean", "wall_std", "cpu_mean", "cpu_std", "n"}
     assert set(result["gnp"]) == {"update", "ig"} and set(result["gnp"]["update"]) == stats
-    weighted = result["gnp_importance"]["64"]
-    assert set(weighted["update"]) == stats and weighted["update"]["n"] == 2
-    assert all(v > 0 for v in weighted["ratio"].values())
+    for key in ("gnp_importance", "gnp_importance_weighted_ig"):
+        weighted = result[key]["64"]
+        assert set(weighted["update"]) == stats and weighted["update"]["n"] == 2
+        assert all(v > 0 for v in weighted["ratio"].values())
     assert set(result["pf"]) == {"sis", "ibis"}
     for pf_algorithm in ("sis", "ibis"):
         assert set(result["pf"][pf_algorithm]) == {"10", "100"}

@@ -241,8 +241,15 @@ def test_importance_weighted_gnp_points_read_the_latent_as_the_training_dynamics
     elbo = weighted.model_copy(update={"train": cfg.train.model_copy(update={"dynamics_weight": 0.0})})
     assert runner.latent_stats(elbo, dataset[0], "boxes") is None, "a latent that is not θ: N(0, I)"
     assert evaluate_point.fn(weighted, dataset[0], tmp_path, "boxes", REPLAY_SOURCE, models, uri) == "gnp-ig"
-    records = SweepStore(tmp_path).load("boxes", REPLAY_SOURCE)[0]
+    records, acquired = SweepStore(tmp_path).load("boxes", REPLAY_SOURCE)
     assert {0, 2} <= set(records["step"]) and records["ap"].dropna().between(0, 1).all()
+    mutual = weighted.model_copy(update={"evaluation": weighted.evaluation.model_copy(
+        update={"gnp_information_gain": "weighted"})})
+    evaluate_point.fn(mutual, dataset[0], tmp_path / "mutual", "boxes", REPLAY_SOURCE, models, uri)
+    records_mi, acquired_mi = SweepStore(tmp_path / "mutual").load("boxes", REPLAY_SOURCE)
+    assert records_mi["ap"].dropna().between(0, 1).all()
+    assert acquired_mi.keys() == acquired.keys() and acquired_mi != acquired, \
+        "IG over the weighted draws picks its own grasps"
 
 
 def test_reference_ap_is_kept_in_the_sweep_folder(cfg: Config, dataset, sweep_root: Path, models,

@@ -18,12 +18,17 @@ def binary_entropy(p: Tensor) -> Tensor:
     return -(torch.special.xlogy(p, p) + torch.special.xlogy(1 - p, 1 - p))
 
 
+def mutual_information(p: Tensor, w: Tensor) -> Tensor:
+    """I(y; θ) `[M]` of each candidate from p(stable | a_m, θᵢ) `p [N, M]` of weighted draws θᵢ
+    with normalised weights `w [N]` (float64)."""
+    p = p.to(torch.float64)
+    return binary_entropy(w @ p) - w @ binary_entropy(p)
+
+
 @torch.no_grad()
 def score(belief: ParticleFilter, candidates: Tensor) -> Tensor:
     """Mutual information `[M]` (float64, nats) of each candidate grasp with the particles."""
     if not isinstance(belief, ParticleFilter):
         raise TypeError(f"bald needs a ParticleFilter, got {type(belief).__name__}")
     belief.validate(candidates, "candidate pool")
-    p = belief.probabilities(belief.particles, candidates).to(torch.float64)
-    w = belief.weights()
-    return binary_entropy(w @ p) - w @ binary_entropy(p)
+    return mutual_information(belief.probabilities(belief.particles, candidates), belief.weights())

@@ -6,6 +6,11 @@ either label are pooled into the history's pooled state (`extend`) and sent thro
 together. Entropies are closed-form Gaussian; p(y | a, D) is the belief's predictive (K = 32
 samples of z, or the posterior mean). IG is not clamped: an encoder whose posterior can widen
 with more data can give negative values, and they are reported as they are.
+
+A belief with importance weights and `information_gain="weighted"` measures its weighted draws
+instead: IG(a) = I(y; z | a, D) = H[Σ wₖ pₖ] − Σ wₖ H[pₖ], the same quantity by the symmetry of
+mutual information, estimated as the particle filter's BALD (`gnp.acquisition.bald`) from one
+decoder pass over the pool: the posterior it scores is then the one that predicts.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from gnp.acquisition.bald import mutual_information
 from gnp.inference.amortized import AmortizedBelief, gaussian_entropy
 
 
@@ -38,6 +44,9 @@ def score(
     if not isinstance(belief, AmortizedBelief):
         raise TypeError(f"info_gain needs an AmortizedBelief, got {type(belief).__name__}")
     belief.validate(candidates, "candidate pool")
+    if belief.information_gain == "weighted":
+        z, w = belief.weighted_draws()
+        return mutual_information(belief.probabilities(z, candidates), w)
     h = posterior_entropies(belief, candidates)
     p = belief.predict(candidates, method=prediction, n_samples=n_samples).to(torch.float64)
     return belief.entropy() - torch.lerp(h[0], h[1], p)

@@ -86,7 +86,8 @@ def run(
 ) -> dict:
     """Seconds per belief update and per IG scoring of a pool of `pool_size`, for the GNP belief,
     the GNP belief with each number of importance-weighted draws (`gnp_importance`, its prior
-    N(0, I): the cost does not depend on it) and each particle-filter method and size, with
+    N(0, I): the cost does not depend on it; `gnp_importance_weighted_ig`, the same with the
+    information gain of the weighted draws) and each particle-filter method and size, with
     their ratios of the means to the plain GNP's."""
     def measure(belief: Belief, score: Callable, pf: bool, objs: Sequence[BenchObject], n: int):
         return _measure(belief, score, objs, pf, n, pool_size, seed)
@@ -97,13 +98,15 @@ def run(
         gnp = AmortizedBelief(model, seed=seed)
         measure(gnp, info_gain.score, False, objects[:1], 1)  # warm-up, not reported
         result = {"gnp": measure(gnp, info_gain.score, False, objects, n_updates)}
-        result["gnp_importance"] = {}
-        for k in importance_samples:
-            weighted = AmortizedBelief(model, seed=seed, importance_samples=k)
-            measure(weighted, info_gain.score, False, objects[:1], 1)
-            m = measure(weighted, info_gain.score, False, objects, n_updates)
-            m["ratio"] = _ratios(m, result["gnp"])
-            result["gnp_importance"][str(k)] = m
+        for key, ig in (("gnp_importance", "encoder"), ("gnp_importance_weighted_ig", "weighted")):
+            result[key] = {}
+            for k in importance_samples:
+                weighted = AmortizedBelief(model, seed=seed, importance_samples=k,
+                                           information_gain=ig)
+                measure(weighted, info_gain.score, False, objects[:1], 1)
+                m = measure(weighted, info_gain.score, False, objects, n_updates)
+                m["ratio"] = _ratios(m, result["gnp"])
+                result[key][str(k)] = m
         pf: dict[str, dict] = {}
         for method in methods:
             pf[method] = {}

@@ -123,14 +123,15 @@ def run(point: Point, tests: TestSet, gnp: GNP, observation: ObservationModel, s
         n_steps: int, pool_size: int, seed: int, force_range: tuple[float, float],
         replays: dict[str, list[int]] | None = None, gnp_samples: int = 32,
         gnp_refine_steps: int = 0, gnp_importance_samples: int = 0,
+        gnp_information_gain: str = "encoder",
         latent_stats: tuple[Tensor, Tensor] | None = None,
         shard: tuple[int, int] = (0, 1)) -> tuple[pd.DataFrame, dict[str, list[int]]]:
     """Per-object, per-step records of one point, and the grasps each object acquired;
     `force_range` is the dataset's `grasps.force`, the min-force task's reward range;
-    `gnp_samples`, `gnp_refine_steps` and `gnp_importance_samples` configure the GNP belief
-    (`AmortizedBelief`). `latent_stats` = (mean, std) of θ when the GNP's first latent dims read
-    as the standardised dynamics: its importance weights then take each object's prior box there
-    (`latent_box`), else N(0, I). `shard` = (k, n) runs only the objects k, k + n, k + 2n, ...:
+    `gnp_samples`, `gnp_refine_steps`, `gnp_importance_samples` and `gnp_information_gain`
+    configure the GNP belief (`AmortizedBelief`). `latent_stats` = (mean, std) of θ when the
+    GNP's first latent dims read as the standardised dynamics: its importance weights then take
+    each object's prior box there (`latent_box`), else N(0, I). `shard` = (k, n) runs only the objects k, k + n, k + 2n, ...:
     each object's seed is its place in the whole test set, so the shards of a point together
     hold exactly its unsharded records."""
     rows, acquired = [], {}
@@ -144,7 +145,8 @@ def run(point: Point, tests: TestSet, gnp: GNP, observation: ObservationModel, s
             box = None if latent_stats is None else latent_box(tests.prior_boxes[i], latent_stats)
             belief = AmortizedBelief(model, n_samples=gnp_samples, seed=object_seed,
                                      refine_steps=gnp_refine_steps,
-                                     importance_samples=gnp_importance_samples, prior_box=box)
+                                     importance_samples=gnp_importance_samples, prior_box=box,
+                                     information_gain=gnp_information_gain)
             obj = tests.gnp[i]
         else:
             low, high = tests.prior_boxes[i]

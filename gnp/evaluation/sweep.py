@@ -62,7 +62,8 @@ def sweep_params(cfg: Config) -> dict[str, str]:
     return {"seed": str(cfg.seed), "n_steps": str(ev.n_steps), "steps": ",".join(map(str, ev.steps)),
             "max_objects": str(ev.max_objects), "pool_size": str(ev.pool_size),
             "gnp_samples": str(ev.gnp_samples), "gnp_refine_steps": str(ev.gnp_refine_steps),
-            "gnp_importance_samples": str(ev.gnp_importance_samples)}
+            "gnp_importance_samples": str(ev.gnp_importance_samples),
+            "gnp_information_gain": ev.gnp_information_gain}
 
 
 def references_name(family: str) -> str:

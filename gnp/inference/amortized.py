@@ -17,6 +17,7 @@ from gnp.inference.importance import effective_sample_size, importance_sample
 from gnp.inference.refine import refine
 
 PREDICT_METHODS = ("mc", "mean")
+INFORMATION_GAINS = ("encoder", "weighted")
 
 
 def gaussian_entropy(sigma: Tensor) -> Tensor:
@@ -36,7 +37,10 @@ class AmortizedBelief(Belief):
     With `importance_samples` = K > 0, each update then draws K z from (widened) q and weights
     them by the decoder's likelihood of the whole history (`gnp.inference.importance`): the
     belief's predictions, mean and samples are the weighted draws' (`n_samples` no longer applies
-    to "mc"), while `posterior` and `entropy` stay q's, the Gaussian information gain works with.
+    to "mc"), while `posterior` and `entropy` stay q's. `information_gain` says which posterior
+    the information gain (`gnp.acquisition.info_gain`) measures: "encoder", the encoder's Gaussian
+    q(z | D ∪ (a, y)) (the paper's Eq. 2), or "weighted", the weighted draws themselves (the
+    mutual information of the outcome and z, as for the particle filter; needs the weights).
     `prior_box` = (low, high) over the first latent dims makes the prior uniform there (the
     particle filter's, for a latent that reads as the standardised dynamics); None = N(0, I).
     """
@@ -44,7 +48,7 @@ class AmortizedBelief(Belief):
     def __init__(
         self, model: AmortizedModel, n_samples: int = 32, method: str = "mc", seed: int = 0,
         refine_steps: int = 0, importance_samples: int = 0,
-        prior_box: tuple[Tensor, Tensor] | None = None,
+        prior_box: tuple[Tensor, Tensor] | None = None, information_gain: str = "encoder",
     ):
         if method not in PREDICT_METHODS:
             raise ValueError(f"method must be one of {PREDICT_METHODS}, got {method!r}")
@@ -54,6 +58,13 @@ class AmortizedBelief(Belief):
             raise ValueError(f"refine_steps must be at least 0, got {refine_steps}")
         if importance_samples < 0:
             raise ValueError(f"importance_samples must be at least 0, got {importance_samples}")
+        if information_gain not in INFORMATION_GAINS:
+            raise ValueError(f"information_gain must be one of {INFORMATION_GAINS}, "
+                             f"got {information_gain!r}")
+        if information_gain == "weighted" and not importance_samples:
+            raise ValueError("information_gain 'weighted' measures the importance-weighted draws: "
+                             "needs importance_samples > 0")
+        self.information_gain = information_gain
         self.refine_steps = refine_steps
         self.importance_samples = importance_samples
         self.prior_box = prior_box
@@ -113,6 +124,14 @@ class AmortizedBelief(Belief):
             return self._draws[idx]
         eps = torch.randn(n, self._mu.shape[-1], generator=self.generator, dtype=self._mu.dtype)
         return self._mu + self._sigma * eps
+
+    def weighted_draws(self) -> tuple[Tensor, Tensor]:
+        """The importance-weighted draws `[K, d]` and their weights `[K]` (float64); before any
+        grasp, K draws of q (the prior) with equal weights."""
+        if self._draws is not None:
+            return self._draws, self._weights
+        k = self.importance_samples
+        return self.sample(k), torch.full((k,), 1.0 / k, dtype=torch.float64)
 
     def entropy(self) -> float:
         """Entropy of q (the encoder's Gaussian, refined if asked), also with importance weights."""
