@@ -67,6 +67,18 @@ def brute_force_ig(belief: AmortizedBelief, history, candidates, z) -> list[floa
     return gains
 
 
+def brute_force_mutual_information(ps: list[list[float]], w: torch.Tensor) -> list[float]:
+    """I(y; θ) per candidate by explicit sums: `ps[j][i]` = p(stable | a_j, θ_i), weights `w`."""
+    def h(p: float) -> float:
+        return -sum(q * math.log(q) for q in (p, 1 - p) if q > 0)
+
+    gains = []
+    for pj in ps:
+        marginal = sum(float(w[i]) * pj[i] for i in range(len(pj)))
+        gains.append(h(marginal) - sum(float(w[i]) * h(pj[i]) for i in range(len(pj))))
+    return gains
+
+
 # --- information gain ---------------------------------------------------------------------------
 
 @pytest.mark.parametrize("n_observed", [0, 6])
@@ -99,16 +111,9 @@ def test_information_gain_is_never_negative():
 def test_bald_equals_brute_force_and_is_non_negative():
     belief = pf_belief(8, seed=1)
     candidates, _ = data(6, seed=50)
-    w = belief.weights()
-
-    def h(p: float) -> float:
-        return -sum(q * math.log(q) for q in (p, 1 - p) if q > 0)
-
-    expected = []
-    for j in range(6):
-        ps = [float(TASK(belief.particles[i : i + 1], candidates[j : j + 1])) for i in range(400)]
-        marginal = sum(float(w[i]) * ps[i] for i in range(400))
-        expected.append(h(marginal) - sum(float(w[i]) * h(ps[i]) for i in range(400)))
+    ps = [[float(TASK(belief.particles[i : i + 1], candidates[j : j + 1])) for i in range(400)]
+          for j in range(6)]
+    expected = brute_force_mutual_information(ps, belief.weights())
     gains = bald.score(belief, candidates)
     assert torch.allclose(gains, torch.tensor(expected, dtype=torch.float64), atol=1e-6)
     for seed in range(20):
@@ -130,16 +135,10 @@ def test_weighted_information_gain_is_the_mutual_information_of_the_weighted_dra
     if n_observed:
         assert not torch.allclose(w, torch.full_like(w, 1 / 64)), "the history weights the draws"
 
-    def h(p: float) -> float:
-        return -sum(q * math.log(q) for q in (p, 1 - p) if q > 0)
-
-    expected = []
-    for j in range(5):
-        with torch.inference_mode():
-            ps = [float(belief.model.logits(candidates[j : j + 1], z[k : k + 1]).sigmoid())
-                  for k in range(64)]
-        marginal = sum(float(w[k]) * ps[k] for k in range(64))
-        expected.append(h(marginal) - sum(float(w[k]) * h(ps[k]) for k in range(64)))
+    with torch.inference_mode():
+        ps = [[float(belief.model.logits(candidates[j : j + 1], z[k : k + 1]).sigmoid())
+               for k in range(64)] for j in range(5)]
+    expected = brute_force_mutual_information(ps, w)
     assert torch.allclose(gains, torch.tensor(expected, dtype=torch.float64), atol=1e-6)
     assert float(gains.min()) > -1e-12
     encoder = gnp_belief(n_observed, seed=n_observed, importance_samples=64)

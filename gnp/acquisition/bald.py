@@ -19,8 +19,8 @@ def binary_entropy(p: Tensor) -> Tensor:
 
 
 def mutual_information(p: Tensor, w: Tensor) -> Tensor:
-    """I(y; θ) `[M]` of each candidate from p(stable | a_m, θᵢ) `p [N, M]` of weighted draws θᵢ
-    with normalised weights `w [N]` (float64)."""
+    """I(y; θ) `[M]` of each candidate from p(stable | a_m, θᵢ) `p [N, M]` of weighted draws
+    θᵢ with normalised weights `w [N]` (float64)."""
     p = p.to(torch.float64)
     return binary_entropy(w @ p) - w @ binary_entropy(p)
 

@@ -40,7 +40,8 @@ def score(
     belief: AmortizedBelief, candidates: Tensor, n_samples: int = 32, prediction: str | None = None
 ) -> Tensor:
     """Information gain `[M]` (float64, nats) of each candidate `[M, Dx]`; p(y | a, D) as the
-    belief predicts unless `prediction` says how ("mc" with `n_samples` draws of z, or "mean")."""
+    belief predicts unless `prediction` says how ("mc" with `n_samples` draws of z, or "mean").
+    The weighted estimator takes p from its own draws: `prediction` and `n_samples` do not apply."""
     if not isinstance(belief, AmortizedBelief):
         raise TypeError(f"info_gain needs an AmortizedBelief, got {type(belief).__name__}")
     belief.validate(candidates, "candidate pool")

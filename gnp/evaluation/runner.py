@@ -131,9 +131,9 @@ def run(point: Point, tests: TestSet, gnp: GNP, observation: ObservationModel, s
     `gnp_samples`, `gnp_refine_steps`, `gnp_importance_samples` and `gnp_information_gain`
     configure the GNP belief (`AmortizedBelief`). `latent_stats` = (mean, std) of θ when the
     GNP's first latent dims read as the standardised dynamics: its importance weights then take
-    each object's prior box there (`latent_box`), else N(0, I). `shard` = (k, n) runs only the objects k, k + n, k + 2n, ...:
-    each object's seed is its place in the whole test set, so the shards of a point together
-    hold exactly its unsharded records."""
+    each object's prior box there (`latent_box`), else N(0, I). `shard` = (k, n) runs only the
+    objects k, k + n, k + 2n, ...: each object's seed is its place in the whole test set, so the
+    shards of a point together hold exactly its unsharded records."""
     rows, acquired = [], {}
     likelihood = ObservationLikelihood(observation)
     model = GNPModel(gnp)
