@@ -170,6 +170,11 @@ class EvaluationConfig(_Strict):
     "encoder", the encoder's Gaussian q(z | D ∪ (a, y)) for either outcome of each candidate (the
     paper's Eq. 2), or "weighted", the importance-weighted draws that make its predictions (the
     mutual information of outcome and z, as the particle filter's; needs gnp_importance_samples)."""
+    front_importance_samples: tuple[int, ...] = ()
+    """Importance-weighted draws K of the front's GNP beliefs (`gnp.evaluation.front`,
+    docs/design.md §8): for each K the sweep adds a GNP that replays its `gnp-ig` grasps with the
+    encoder's posterior and K weighted draws (`gnp-isK-replay`), and the one-pass GNP
+    (`gnp-is0-replay`) when its own GNP is not one-pass; () = none. Each K is at least 1."""
     max_objects: int | None = Field(default=None, ge=1)
     """Evaluate only the first test objects (CPU configs); None = all."""
     strategies: tuple[Literal["random", "ig"], ...] = ("random", "ig")
@@ -206,6 +211,12 @@ class EvaluationConfig(_Strict):
             raise ValueError(f"steps: {bad} outside 0..n_steps ({self.n_steps})")
         if any(n < 1 for n in self.particle_counts):
             raise ValueError("particle_counts: each must be at least 1")
+        if any(k < 1 for k in self.front_importance_samples):
+            raise ValueError(f"front_importance_samples: each must be at least 1 (the front adds the "
+                             f"one-pass GNP, K = 0, itself), got {list(self.front_importance_samples)}")
+        if len(set(self.front_importance_samples)) != len(self.front_importance_samples):
+            raise ValueError(f"front_importance_samples: each K once, got "
+                             f"{list(self.front_importance_samples)}")
         if self.gnp_information_gain == "weighted" and not self.gnp_importance_samples:
             raise ValueError("gnp_information_gain: 'weighted' measures the importance-weighted "
                              "draws, so it needs gnp_importance_samples > 0")
@@ -237,9 +248,10 @@ RUNTIME_FIELDS: dict[str, object] = {"runner": True, "objects_per_chunk": True,
 UNHASHED_DEFAULTS: dict[str, dict[str, object]] = {
     "model": {"encoder_pool": "max"},
     "train": {"synthetic_fraction": 0.0, "from_observation": "no", "kl_ramp": None,
-              "rotation": "none"},
+              "rotation": "none", "objective": "elbo", "histories_per_epoch": 16384,
+              "history_grasps": 25},
     "evaluation": {"gnp_samples": 32, "gnp_refine_steps": 0, "gnp_importance_samples": 0,
-                   "gnp_information_gain": "encoder"}}
+                   "gnp_information_gain": "encoder", "front_importance_samples": []}}
 """Fields added after sweeps were published, left out of the hash at these values (their
 defaults, what those sweeps ran), so that every earlier config keeps its hash and sweep ID."""
 

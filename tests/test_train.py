@@ -358,3 +358,68 @@ def test_encoder_pool_keys_the_gnp_alone_and_old_checkpoints_read_as_max(tmp_pat
     assert resume_point(old, tmp_path) == path
     with pytest.raises(ConfigError, match="encoder_pool: max -> mean"):
         resume_point(GNPModule(ModelConfig(encoder_pool="mean"), TrainConfig(), stats), tmp_path)
+
+
+def test_posterior_objective_trains_the_encoder_alone_on_synthetic_histories(
+        dataset: tuple[Path, str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """`train.objective: posterior` (neural posterior estimation on the frozen observation
+    model, docs/design.md §5) keeps the observation model's embedder and decoder, changes the
+    encoder, logs its NLL per epoch, and is refused without a frozen decoder, naming the field."""
+    from gnp.models.histories import HistoriesDataModule
+
+    monkeypatch.chdir(tmp_path)
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    with pytest.raises(ValueError, match="objective: 'posterior' .*from_observation: frozen"):
+        tiny(objective="posterior")
+    with pytest.raises(ValueError, match="synthetic_fraction: applies to the 'elbo' objective"):
+        tiny(objective="posterior", from_observation="frozen", synthetic_fraction=0.5)
+    cfg = tiny(epochs=2, from_observation="frozen", objective="posterior", histories_per_epoch=32,
+               history_grasps=12, batch_size=8)
+    observation = ObservationModule.load_from_checkpoint(
+        train(cfg, dataset[0], "observation", tracking_uri=uri).best_checkpoint).model
+    result = train(cfg, dataset[0], "gnp", tracking_uri=uri)
+    gnp = GNPModule.load_from_checkpoint(result.best_checkpoint).model
+    assert result.epochs == 2
+    assert all(torch.equal(v, observation.embedder.state_dict()[k])
+               for k, v in gnp.embedder.state_dict().items())
+    L.seed_everything(cfg.seed, verbose=False)
+    untrained = GNPModule(cfg.model, cfg.train).model.encoder.state_dict()
+    assert any(not torch.equal(v, untrained[k]) for k, v in gnp.encoder.state_dict().items())
+    history = mlflow.MlflowClient(uri).get_metric_history(result.run_id, "train/dynamics_nll")
+    assert len(history) == 2 and all(torch.isfinite(torch.tensor(m.value)) for m in history)
+    data = HistoriesDataModule(dataset[0], cfg.train, "boxes", seed=cfg.seed)
+    data.attach(gnp, None)
+    batch = next(iter(data.train_dataloader()))
+    assert batch["grasps"].shape[:2] == (8, 12) and len(data.geometries) == 4
+    low, high = data.geometries.low, data.geometries.high
+    assert bool((low < high).all())
+
+
+@pytest.mark.parametrize("pool", ["max", "mean", "max_mean"])
+def test_prefix_states_are_each_prefix_pooled(pool: str) -> None:
+    """The running max / sum / count of `prefix_states` is, at every t, the encoder's own pooled
+    state of the first t grasps, so the posterior loss scores exactly q(z | D_t)."""
+    from gnp.models.components.encoder import Encoder
+    from gnp.models.histories import prefix_states
+
+    torch.manual_seed(0)
+    encoder = Encoder(7, (16, 8), (8,), 5, pool)
+    features = torch.randn(3, 6, 8)
+    states = prefix_states(encoder, features)
+    for t in range(1, 7):
+        torch.testing.assert_close(states[:, t - 1], encoder.pool(features[:, :t]))
+
+
+def test_synthetic_history_labels_follow_the_decoder() -> None:
+    """Labels of a synthetic history are Bernoulli draws of the decoder at θ: their mean over
+    many draws is p(y | grasp, θ)."""
+    from gnp.models.gnp import GNP
+    from gnp.models.histories import synthetic_labels
+
+    torch.manual_seed(0)
+    gnp = GNP(ModelConfig(**SMALL_MODEL)).eval()
+    grasps, theta = torch.randn(1, 4, gnp.embedder.embedding_dim), torch.randn(1, DYNAMICS_DIM)
+    p = gnp.logits(grasps, theta.unsqueeze(1)).squeeze(1).sigmoid()
+    with torch.no_grad():
+        draws = torch.stack([synthetic_labels(gnp, grasps, theta) for _ in range(4000)])
+    torch.testing.assert_close(draws.mean(0), p, atol=0.03, rtol=0)

@@ -81,6 +81,17 @@ class TrainConfig(_Strict):
     keep them there and train the encoder alone, so that the GNP is an amortized posterior of the
     particle filter's own model. Needs dynamics_weight > 0 and the family's observation model
     trained first."""
+    objective: Literal["elbo", "posterior"] = "elbo"
+    """What trains the GNP's encoder: "elbo" = paper Eq. 1 on the dataset's objects (with the
+    terms above); "posterior" = neural posterior estimation on synthetic histories of the
+    particle filter's own model (`gnp.models.histories`, docs/design.md §5): θ from each training
+    geometry's prior box, labels from the frozen decoder, −log q(θ | D_t) at every prefix t.
+    Needs from_observation: frozen."""
+    histories_per_epoch: int = Field(default=16384, ge=1)
+    """Synthetic histories per epoch with objective "posterior" (fresh ones every epoch)."""
+    history_grasps: int = Field(default=25, ge=1)
+    """Grasps per synthetic history (capped at the fewest a training geometry has); the loss
+    scores the posterior after each prefix of 1..history_grasps."""
     kl_warmup_steps: int = Field(default=0, ge=0)
     """Linear ramp of the KL weight from 0 over this many steps; 0 = off."""
     kl_ramp: KLRamp | None = None
@@ -126,6 +137,13 @@ class TrainConfig(_Strict):
         if self.rotation != "none" and self.from_observation != "no":
             raise ValueError(f"rotation: {self.rotation!r} needs from_observation: no (the copied "
                              "decoder was trained on objects in their own frames)")
+        if self.objective == "posterior" and self.from_observation != "frozen":
+            raise ValueError(f"objective: 'posterior' fits the encoder to the posterior of the frozen "
+                             f"observation decoder: needs from_observation: frozen, got "
+                             f"{self.from_observation!r}")
+        if self.objective == "posterior" and self.synthetic_fraction > 0:
+            raise ValueError("synthetic_fraction: applies to the 'elbo' objective; 'posterior' trains "
+                             "on synthetic histories alone (set it to 0)")
         if self.full_context is None and self.targets is None:
             raise ValueError("targets: None (all grasps outside the context) needs a full_context "
                              "range, else no grasp is left as a target")
@@ -137,7 +155,8 @@ RUNTIME_TRAIN_FIELDS = frozenset({"accelerator", "devices", "strategy", "num_wor
 GNP_ONLY_TRAIN_FIELDS = frozenset({"kl_weight", "kl_warmup_steps", "partial_context",
                                    "dynamics_weight", "dynamics_standardise",
                                    "synthetic_fraction", "from_observation", "kl_ramp",
-                                   "rotation"})
+                                   "rotation", "objective", "histories_per_epoch",
+                                   "history_grasps"})
 """TrainConfig fields of the GNP's loss alone: the observation model is trained without them."""
 
 

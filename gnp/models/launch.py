@@ -93,15 +93,14 @@ def fit_rank(spec: Path) -> None:
     import torch
     from lightning.pytorch.loggers import MLFlowLogger
 
-    from gnp.models.datamodule import GraspDataModule
-    from gnp.models.trainer import fit, make_module, make_trainer
+    from gnp.models.trainer import fit, make_datamodule, make_module, make_trainer
 
     job = json.loads(Path(spec).read_text())
     cfg = Config.model_validate(job["config"])
     out = Path(job["out"])
     if cfg.train.threads is not None:
         torch.set_num_threads(cfg.train.threads)
-    data = GraspDataModule(job["dataset"], cfg.train, job["family"], seed=cfg.seed)
+    data = make_datamodule(job["kind"], cfg, Path(job["dataset"]), job["family"])
     data.setup("fit")
     L.seed_everything(cfg.seed, workers=True, verbose=False)
     module = make_module(job["kind"], cfg, data)

@@ -21,6 +21,7 @@ from torchmetrics.classification import BinaryAccuracy, BinaryAveragePrecision
 from gnp.models.augment import rotate_batch
 from gnp.models.config import ModelConfig, TrainConfig
 from gnp.models.gnp import GNP, Batch, ObservationModel
+from gnp.models.histories import posterior_loss, synthetic_labels
 from gnp.models.loss import gnp_loss, observation_loss
 from gnp.models.synthetic import SyntheticObjects
 
@@ -71,7 +72,8 @@ class _Module(L.LightningModule):
 class GNPModule(_Module):
     """Trains a `GNP` (Eq. 1) with one partial-context size t drawn per batch, on the batch's
     objects or, where `synthetic` picks them, on synthetic ones, rotated if `train.rotation`
-    asks."""
+    asks; with `train.objective: posterior`, its encoder on batches of synthetic histories
+    (`gnp.models.histories`) instead."""
 
     def __init__(
         self,
@@ -114,6 +116,8 @@ class GNPModule(_Module):
             self.synthetic.to(self.device)
 
     def training_step(self, batch: Batch, batch_idx: int) -> Tensor:
+        if self.train_config.objective == "posterior":
+            return self._posterior_step(batch)
         if self.synthetic is not None:
             batch = self.synthetic(batch)
         batch = rotate_batch(batch, self.train_config.rotation)
@@ -129,6 +133,14 @@ class GNPModule(_Module):
             on_step=False, on_epoch=True, batch_size=batch["object_cloud"].shape[0], sync_dist=True,
         )
         return terms.loss
+
+    def _posterior_step(self, batch: Batch) -> Tensor:
+        """−log q(θ | D_t) over the prefixes of synthetic histories labelled by the decoder."""
+        labels = synthetic_labels(self.model, batch["grasps"], batch["theta"])
+        loss = posterior_loss(self.model, batch["grasps"], labels, batch["theta"])
+        self.log_dict({"train/loss": loss, "train/dynamics_nll": loss}, on_step=False,
+                      on_epoch=True, batch_size=batch["grasps"].shape[0], sync_dist=True)
+        return loss
 
     def validation_step(self, batch: Batch, batch_idx: int) -> None:
         ctx, tgt = self.model.embed_batch(batch)

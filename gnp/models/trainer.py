@@ -24,6 +24,7 @@ from gnp.data.store import write_json
 from gnp.models.config import observation_train_config
 from gnp.models.datamodule import GraspDataModule
 from gnp.models.gnp import ObservationModel, init_from_observation
+from gnp.models.histories import HistoriesDataModule
 from gnp.models.identity import (FINISHED_FILE, LEGACY_TRAIN_VALUES, Kind, default_out,
                                  key_model_fields, key_train_fields)
 from gnp.models.modules import GNPModule, ObservationModule
@@ -32,9 +33,17 @@ from gnp.models.synthetic import SyntheticObjects
 log = logging.getLogger(__name__)
 
 
+def make_datamodule(kind: Kind, cfg: Config, root: Path, family: str) -> GraspDataModule:
+    """The batches a model of `kind` trains on: synthetic histories for a GNP whose
+    `train.objective` is "posterior" (`gnp.models.histories`), else the dataset's objects."""
+    cls = HistoriesDataModule if kind == "gnp" and cfg.train.objective == "posterior" else GraspDataModule
+    return cls(root, cfg.train, family, seed=cfg.seed)
+
+
 def make_module(kind: Kind, cfg: Config, data: GraspDataModule) -> L.LightningModule:
     """The Lightning module that trains a model of `kind` with `cfg`'s sizes and training on
-    `data` (set up: a GNP standardising θ takes its training objects' mean and std)."""
+    `data` (set up: a GNP standardising θ takes its training objects' mean and std; synthetic
+    histories are embedded here, with the module's frozen embedder)."""
     if kind == "gnp":
         stats = data.dynamics_stats() if cfg.train.dynamics_standardise else None
         needs_observation = cfg.train.synthetic_fraction > 0 or cfg.train.from_observation != "no"
@@ -49,6 +58,9 @@ def make_module(kind: Kind, cfg: Config, data: GraspDataModule) -> L.LightningMo
         if cfg.train.from_observation == "frozen":
             module.model.embedder.requires_grad_(False)
             module.model.decoder.requires_grad_(False)
+        if isinstance(data, HistoriesDataModule):
+            data.attach(module.model, None if module.dynamics_stats is None
+                        else tuple(module.dynamics_stats))
         return module
     return ObservationModule(cfg.model, observation_train_config(cfg.train))
 

@@ -27,11 +27,11 @@ from gnp.config import Config, ConfigError
 from gnp.data.dataset import GraspDataset
 from gnp.evaluation.probe import latent_probe
 from gnp.models import registry, train_run
-from gnp.models.datamodule import GraspDataModule, check_compatible
+from gnp.models.datamodule import check_compatible
 from gnp.models.identity import CHECKPOINTS, FINISHED_FILE, KINDS, RUN_ID_FILE, Kind, default_out
 from gnp.models.launch import launch
 from gnp.models.metrics import EVAL_CONTEXTS, evaluate_gnp, evaluate_observation
-from gnp.models.trainer import fit, make_module, make_trainer, resume_point
+from gnp.models.trainer import fit, make_datamodule, make_module, make_trainer, resume_point
 
 log = logging.getLogger(__name__)
 
@@ -108,7 +108,7 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
     family = _family(cfg, family)
     root = Path(dataset_root)
     manifest = check_compatible(cfg, root)
-    data = GraspDataModule(root, cfg.train, family, seed=cfg.seed)
+    data = make_datamodule(kind, cfg, root, family)
     data.setup("fit")
 
     # The training's folder and the checkpoint to resume from.

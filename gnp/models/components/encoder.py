@@ -52,6 +52,16 @@ class Encoder(nn.Module):
         self.point_mlp = mlp(in_dim + 1, widths[:-1], widths[-1])
         self.head_mlp = mlp(head_in, head_widths, 2 * latent_dim)
 
+    @property
+    def pools_max(self) -> bool:
+        """The state holds a per-feature max ("max", "max_mean")."""
+        return self._max
+
+    @property
+    def pools_sum(self) -> bool:
+        """The state holds a per-feature sum and a count ("mean", "max_mean")."""
+        return self._sum
+
     def point_features(self, grasp_emb: Tensor, labels: Tensor) -> Tensor:
         """`[..., n, Eg]`, labels `[..., n]` in {0, 1} -> `[..., n, F]`."""
         y = labels.to(grasp_emb.dtype).unsqueeze(-1)

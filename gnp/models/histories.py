@@ -1,0 +1,158 @@
+"""Synthetic histories: the encoder trained as a neural posterior estimator of the particle
+filter's own model (docs/design.md §5, "posterior objective").
+
+With the decoder frozen as the observation model read through the standardised latent
+(`train.from_observation: frozen`), the particle filter and the GNP share one prior (each
+object's box, `gnp.inference.particle_filter.prior_box`) and one likelihood. A history is then as
+cheap as a decoder pass: a training geometry, θ drawn from its box, a random subset of its
+grasps and labels drawn from p(y | grasp, θ). The grasp embeddings do not depend on θ or the
+labels, so they are computed once for every training grasp; a batch costs the encoder alone.
+
+`posterior_loss` scores −log q(z_θ | D_t) for every prefix t = 1..n of a history in one pass
+(the pooled state of a prefix is a running max, sum and count), so one history teaches the
+posterior after each number of grasps the evaluation meets. Minimising it over histories drawn
+from prior × likelihood fits q to the posterior's moments (forward KL), the Gaussian that the
+filter's particles moment-match to.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+from torch.distributions import Normal
+from torch.utils.data import DataLoader, Dataset
+
+from gnp.data.dataset import GraspDataset
+from gnp.inference.particle_filter import prior_box
+from gnp.models.components.encoder import Encoder
+from gnp.models.config import DYNAMICS_DIM, TrainConfig
+from gnp.models.datamodule import GraspDataModule
+from gnp.models.gnp import GNP
+
+
+@dataclass(frozen=True)
+class EmbeddedGeometries:
+    """Every training grasp's embedding `[G_i, Eg]` grouped by geometry (the objects of one
+    geometry share its shape, so their grasps are one pool), with each geometry's prior box in
+    the latent's standardised coordinates `low`, `high` `[n_geometries, DYNAMICS_DIM]`."""
+
+    grasps: tuple[Tensor, ...]
+    low: Tensor
+    high: Tensor
+
+    def __len__(self) -> int:
+        return len(self.grasps)
+
+
+@torch.no_grad()
+def embed_geometries(model: GNP, objects: GraspDataset,
+                     stats: tuple[Tensor, Tensor] | None) -> EmbeddedGeometries:
+    """Embed each training object's grasps with `model`'s (frozen) embedder, pooled by
+    geometry; `stats` = (mean, std) of θ by which the latent reads as the dynamics."""
+    mean, std = stats if stats is not None else (torch.zeros(DYNAMICS_DIM), torch.ones(DYNAMICS_DIM))
+    by_geometry: dict[str, list[Tensor]] = {}
+    boxes: dict[str, tuple[Tensor, Tensor]] = {}
+    key = "geometry_id" if "geometry_id" in objects.objects.columns else "object_id"
+    for i in range(len(objects)):
+        item = objects[i]
+        geometry = str(objects.objects[key].iloc[i])
+        cloud = item["object_cloud"]
+        emb = model.embed(cloud[None], item["grasps"][None], item["local"][None])[0]
+        by_geometry.setdefault(geometry, []).append(emb)
+        if geometry not in boxes:
+            low, high = prior_box(cloud)
+            boxes[geometry] = ((low - mean) / std, (high - mean) / std)
+    names = list(by_geometry)
+    return EmbeddedGeometries(tuple(torch.cat(by_geometry[g]) for g in names),
+                              torch.stack([boxes[g][0] for g in names]),
+                              torch.stack([boxes[g][1] for g in names]))
+
+
+class _Draws(Dataset):
+    """`length` draws of a geometry index, each geometry equally often per epoch."""
+
+    def __init__(self, n_geometries: int, length: int):
+        self.n, self.length = n_geometries, length
+
+    def __len__(self) -> int:
+        return self.length
+
+    def __getitem__(self, i: int) -> int:
+        return i % self.n
+
+
+class HistoryBatch:
+    """Collate of geometry indices into histories: `n` of the geometry's grasps in random order
+    and θ uniform in its box (standardised), from its own seeded stream."""
+
+    def __init__(self, geometries: EmbeddedGeometries, n: int, seed: int):
+        self.geometries = geometries
+        self.n = min(n, min(len(g) for g in geometries.grasps))
+        self.generator = torch.Generator().manual_seed(seed)
+
+    def __call__(self, indices: Sequence[int]) -> dict[str, Tensor]:
+        g = self.geometries
+        grasps = torch.stack([g.grasps[i][torch.randperm(len(g.grasps[i]), generator=self.generator)[:self.n]]
+                              for i in indices])
+        idx = torch.as_tensor(list(indices))
+        low, high = g.low[idx], g.high[idx]
+        u = torch.rand(low.shape, generator=self.generator)
+        return {"grasps": grasps, "theta": low + (high - low) * u}
+
+
+def synthetic_labels(model: GNP, grasps: Tensor, theta: Tensor, generator: torch.Generator | None = None
+                     ) -> Tensor:
+    """Labels `[B, n]` drawn from the decoder p(y | grasp, z = θ) (the observation model, with
+    a frozen decoder) for embeddings `[B, n, Eg]` and standardised θ `[B, DYNAMICS_DIM]`."""
+    z = torch.zeros(*theta.shape[:-1], model.decoder.latent_dim, dtype=theta.dtype, device=theta.device)
+    z[..., :theta.shape[-1]] = theta
+    p = model.logits(grasps, z.unsqueeze(-2)).squeeze(-2).sigmoid()
+    return torch.bernoulli(p, generator=generator)
+
+
+def prefix_states(encoder: Encoder, features: Tensor) -> Tensor:
+    """Pooled states `[B, n, S]` of every prefix 1..n of per-grasp features `[B, n, F]`: a
+    running max, and a running sum and count (the layout of `Encoder.pool`)."""
+    parts = []
+    if encoder.pools_max:
+        parts.append(features.cummax(dim=-2).values)
+    if encoder.pools_sum:
+        count = torch.arange(1, features.shape[-2] + 1, dtype=features.dtype, device=features.device)
+        parts += [features.cumsum(dim=-2), count.expand(*features.shape[:-1]).unsqueeze(-1)]
+    return parts[0] if len(parts) == 1 else torch.cat(parts, dim=-1)
+
+
+def posterior_loss(model: GNP, grasps: Tensor, labels: Tensor, theta: Tensor) -> Tensor:
+    """Mean over histories and prefixes t = 1..n of −log q(θ | D_t) (nats per history and t),
+    θ standardised `[B, DYNAMICS_DIM]` under the first dims of q."""
+    enc = model.encoder
+    mu, sigma = enc.head(prefix_states(enc, enc.point_features(grasps, labels)))
+    d = theta.shape[-1]
+    return -Normal(mu[..., :d], sigma[..., :d]).log_prob(theta.unsqueeze(-2)).sum(-1).mean()
+
+
+class HistoriesDataModule(GraspDataModule):
+    """Training batches of synthetic histories (`train.histories_per_epoch` a epoch, of
+    `train.history_grasps` grasps each) on the training geometries; validation as
+    `GraspDataModule`'s, on the real held-out grasps. `attach` embeds the grasps once, with the
+    model that will be trained (its frozen embedder)."""
+
+    def __init__(self, root, config: TrainConfig, family: str | None = None, seed: int = 0):
+        super().__init__(root, config, family, seed)
+        self.geometries: EmbeddedGeometries | None = None
+
+    def attach(self, model: GNP, stats: tuple[Tensor, Tensor] | None) -> None:
+        self.setup("fit")
+        self.geometries = embed_geometries(model, self.train_set, stats)
+
+    def train_dataloader(self) -> DataLoader:
+        if self.geometries is None:
+            raise RuntimeError("HistoriesDataModule: call attach(model, stats) before training")
+        cfg = self.config
+        return DataLoader(_Draws(len(self.geometries), cfg.histories_per_epoch),
+                          batch_size=cfg.batch_size, shuffle=True,
+                          generator=torch.Generator().manual_seed(self.seed),
+                          collate_fn=HistoryBatch(self.geometries, cfg.history_grasps, self.seed))
