@@ -10,9 +10,10 @@ and one child run per point and planner (stage `evaluate`, the params and step m
 docs/design.md §9, per-object parquet, the dataset and the model version as inputs, start and
 end the evaluation's own), also skipped on a rerun when already logged. The reference levels,
 the GNP's paired gap to each filter that replayed its grasps (`gnp.evaluation.parity`), the
-Fig. 10 demo, the figures and the MLflow logging (`gnp.evaluation.mlflow_runs`) are tasks
-too, each reusing what the sweep folder already holds; a finished sweep (`sweep.json`) is
-returned as it is.
+Fig. 10 demo, the timing of the front's beliefs (`gnp.evaluation.front`; run once every point
+is done, so that nothing else of the sweep disturbs it), the figures and the MLflow logging
+(`gnp.evaluation.mlflow_runs`) are tasks too, each reusing what the sweep folder already
+holds; a finished sweep (`sweep.json`) is returned as it is.
 """
 
 from __future__ import annotations
@@ -30,9 +31,11 @@ from prefect.futures import wait
 
 from gnp import tracking
 from gnp.atomic import open_atomic
+from gnp.bench.inference import run_on_sweep
 from gnp.config import Config, ConfigError
 from gnp.evaluation import mlflow_runs, runner
 from gnp.evaluation.demo import run_demo
+from gnp.evaluation.front import BENCH_FILE, front_table
 from gnp.evaluation.parity import parity_table
 from gnp.evaluation.reference import reference_ap
 from gnp.evaluation.sweep import (
@@ -70,9 +73,7 @@ def evaluate_point(cfg: Config, dataset_root: Path, sweep_root: Path, family: st
     tests = runner.prepare(dataset_root, gnp, observation, ev.max_objects, (family,))
     replays = store.load(family, REPLAY_SOURCE)[1] if point.replay else None
     records, acquired = runner.run(point, tests, gnp, observation, set(ev.steps), ev.n_steps,
-                                   ev.pool_size, cfg.seed, cfg.grasps.force, replays,
-                                   ev.gnp_samples, ev.gnp_refine_steps, ev.gnp_importance_samples,
-                                   ev.gnp_information_gain,
+                                   ev.pool_size, cfg.seed, cfg.grasps.force, replays, ev,
                                    runner.latent_stats(cfg, dataset_root, family), shard)
     store.save_times(family, point, start, time.time(), shard)
     store.save(family, point, records, acquired, shard)
@@ -117,6 +118,24 @@ def demo_table(cfg: Config, sweep_root: Path, models: FamilyModels,
     return table
 
 
+@task(name="bench-front", cache_policy=NO_CACHE)
+def bench_front(cfg: Config, dataset_root: Path, sweep_root: Path, models: dict[str, FamilyModels],
+                tracking_uri: str | None = None) -> dict[str, dict]:
+    """CPU time of each belief of the front, per family (`gnp.bench.inference.run_on_sweep`, one
+    thread), kept as `bench.json` so that a rerun reuses it. Run it when nothing else of the
+    sweep runs."""
+    path = Path(sweep_root) / BENCH_FILE
+    if path.is_file():
+        return json.loads(path.read_text())
+    result = {}
+    for family, fm in models.items():
+        gnp, observation = registry.load_pair(fm, tracking_uri)
+        result[family] = run_on_sweep(cfg, dataset_root, family, gnp, observation)
+    with open_atomic(path) as f:
+        json.dump(result, f, indent=1)
+    return result
+
+
 parent_run = task(name="sweep-run", cache_policy=NO_CACHE)(mlflow_runs.parent_run)
 log_points = task(name="log-points", cache_policy=NO_CACHE)(mlflow_runs.log_points)
 figures_and_tables = task(name="sweep-figures", cache_policy=NO_CACHE)(mlflow_runs.figures_and_tables)
@@ -125,7 +144,8 @@ figures_and_tables = task(name="sweep-figures", cache_policy=NO_CACHE)(mlflow_ru
 @flow(name="sweep")
 def sweep_flow(cfg: Config, dataset_root: Path, models: dict[str, FamilyModels], out: Path | None = None,
                tracking_uri: str | None = None, shards: int | None = None) -> dict:
-    """Run (or resume) every sweep point, log the runs, write figures 4–9 and the Fig. 10 table.
+    """Run (or resume) every sweep point, log the runs, time the front's beliefs, write figures
+    4–9, the front and the Fig. 10 table.
 
     `models` maps each family to evaluate to its registered pair (`gnp.models.registry`): as in
     the paper, each family is evaluated with the models trained on it. Each point runs as
@@ -177,6 +197,8 @@ def sweep_flow(cfg: Config, dataset_root: Path, models: dict[str, FamilyModels],
     if ev.demo and "boxes" in families:
         logger.info(f"sweep {sid}: Fig. 10 demo (two weighted blocks, {ev.demo_pool} grasps each)")
         demo = demo_table(cfg, sweep_root, models["boxes"], uri)
+    logger.info(f"sweep {sid}: timing the front's beliefs on one thread -> {sweep_root / BENCH_FILE}")
+    bench = bench_front(cfg, dataset_root, sweep_root, {fam: models[fam] for fam in families}, uri)
     results = {(fam, point): store.load(fam, point)[0] for fam, point in todo}
     metrics = metrics_table(results, ev.planners)
     timings = timing_table(results)
@@ -185,9 +207,10 @@ def sweep_flow(cfg: Config, dataset_root: Path, models: dict[str, FamilyModels],
     references = pd.concat([levels[fam].result() if fam in levels
                             else store.read_table(references_name(fam)) for fam in families],
                            ignore_index=True)
-    logger.info(f"sweep {sid}: figures 4-9 and tables -> {sweep_root}")
+    logger.info(f"sweep {sid}: figures 4-9, the front and tables -> {sweep_root}")
     parity = parity_table(results, REPLAY_SOURCE, seed=cfg.seed)
-    figures = figures_and_tables(sweep_root, parent, metrics, timings, references, parity, demo,
+    front = front_table(results, bench, REPLAY_SOURCE, ev, seed=cfg.seed)
+    figures = figures_and_tables(sweep_root, parent, metrics, timings, references, parity, front, demo,
                                  figure_note(results, ev.steps), uri)
     client.set_terminated(parent)
     summary = {"sweep_root": str(sweep_root), "parent_run_id": parent, "figures": figures,

@@ -30,8 +30,9 @@ def _bench(args: argparse.Namespace) -> int:
 
         if args.dataset is None or args.models is None:
             raise ConfigError("gnp bench inference: --dataset DIR and --models URI|BUNDLE are required")
+        evaluation = None if args.config is None else load_config(args.config).evaluation
         result = inference.run_on_dataset(str(args.dataset), str(args.models), n_objects=args.objects,
-                                          n_updates=args.updates, seed=args.seed)
+                                          n_updates=args.updates, seed=args.seed, evaluation=evaluation)
     elif args.what == "train":
         from gnp.bench import train
 
@@ -153,7 +154,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="registered GNP (models:/gnp-boxes-gnp@champion) or bundle (bench inference)")
     bench.add_argument("--objects", type=int, default=100, help="test objects (bench inference)")
     bench.add_argument("--updates", type=int, default=25, help="updates per object (bench inference)")
-    bench.add_argument("--config", type=Path, default=None, help="config (bench generate)")
+    bench.add_argument("--config", type=Path, default=None,
+                       help="config (bench generate; bench inference: its evaluation section's GNP belief)")
     bench.add_argument("--geometries", type=int, default=None,
                        help="geometries (bench generate; default gnp.bench.generate.GEOMETRIES)")
     bench.add_argument("--objects-per-chunk", type=int, default=4, help="chunk size (bench generate)")

@@ -116,6 +116,21 @@ for name, fig in figures.sweep_figures(s.metrics, s.timings, s.note, s.reference
 tables.timing_summary(s.timings)
 
 # %% [markdown]
+# ## The front: each belief's cost against its AP
+#
+# CPU ms per belief update and per information-gain choice (one thread) against the median AP and
+# the paired mean AP gap to the reference filter, for the sweep's GNP, the GNPs and filters that
+# replayed its grasps (`front.csv` of the sweep).
+
+# %%
+if s.front is None:
+    print("this sweep has no front (it predates front.csv)")
+else:
+    s.front.to_csv(out / "front.csv", index=False)
+    show(figures.fig5_front(s.front, s.note), figures.FRONT_FIGURE)
+    display(tables.front_summary(s.front))
+
+# %% [markdown]
 # ## Fig. 10: weighted blocks (the robot demo, in simulation)
 
 # %%

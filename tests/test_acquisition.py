@@ -280,3 +280,19 @@ def test_benchmark_reports_update_and_ig_times():
         assert set(entry["ratio"]) == {"update_wall", "update_cpu", "ig_wall", "ig_cpu"}
         assert all(v > 0 for v in entry["ratio"].values())
     assert result["config"]["threads"] == 1
+
+
+def test_benchmark_times_the_gnp_belief_a_config_sets():
+    """With a config's `evaluation` section the bench adds the belief that section sets
+    (`gnp_sweep`), and its K-draw GNPs take only the information gains asked for."""
+    from gnp.config import EvaluationConfig
+
+    model, likelihood, objects = bench.random_problem(n_objects=1, n_grasps=30)
+    evaluation = EvaluationConfig(gnp_importance_samples=32, gnp_information_gain="weighted")
+    result = bench.run(model, likelihood, objects, [-1.0] * 5, [1.0] * 5, n_particles=(10,), methods=("sis",),
+                       n_updates=2, pool_size=5, importance_samples=(16,), evaluation=evaluation,
+                       importance_information_gains=("weighted",))
+    assert set(result) == {"gnp", "gnp_importance_weighted_ig", "gnp_sweep", "pf", "config"}
+    assert result["gnp_sweep"]["update"]["n"] == 2 and set(result["gnp_sweep"]["ratio"]) == {
+        "update_wall", "update_cpu", "ig_wall", "ig_cpu"}
+    assert result["config"]["evaluation"]["gnp_importance_samples"] == 32

@@ -13,7 +13,7 @@ import pytest
 from nbclient import NotebookClient
 
 from gnp.analysis import runs
-from gnp.analysis.figures import SWEEP_FIGURES
+from gnp.analysis.figures import FRONT_FIGURE, SWEEP_FIGURES
 from gnp.analysis.report import write_report
 from gnp.cli import main
 from gnp.evaluation.names import STEP_METRICS
@@ -82,9 +82,9 @@ def test_notebook_runs_headless_and_writes_every_figure(two_sweeps, tmp_path, mo
     assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), "commit it stripped"
     NotebookClient(nb, timeout=300, kernel_name="python3",
                    resources={"metadata": {"path": str(tmp_path)}}).execute()
-    expected = {*SWEEP_FIGURES, "training_curves.png", "fig10_demo.png", "comparison.png"}
+    expected = {*SWEEP_FIGURES, FRONT_FIGURE, "training_curves.png", "fig10_demo.png", "comparison.png"}
     written = {p.name for p in out.iterdir()}
-    assert expected | {"fig10_demo.csv", "comparison.csv"} <= written
+    assert expected | {"fig10_demo.csv", "comparison.csv", "front.csv"} <= written
     for name in expected:
         assert (out / name).read_bytes()[:8] == PNG and (out / name).stat().st_size > 10_000, name
     shown = sum("image/png" in o.get("data", {}) for c in nb.cells for o in c.get("outputs", []))
@@ -104,12 +104,14 @@ def test_report_has_every_figure_table_and_run_link(two_sweeps, tmp_path):
     assert path == tmp_path / f"{t.config.name}-report.html"
     page = path.read_text()
     images = _images(page)
-    assert set(images) == {n.removesuffix(".png") for n in SWEEP_FIGURES} | {"training_curves", "fig10_demo"}
+    assert set(images) == {n.removesuffix(".png") for n in (*SWEEP_FIGURES, FRONT_FIGURE)} | {
+        "training_curves", "fig10_demo"}
     assert all(data.startswith(PNG) and len(data) > 10_000 for data in images.values())
     assert "<script" not in page and 'src="http' not in page  # self-contained
     for text in ("Belief update timing", "PF ibis", "paper robot @10", "18/20", "objects_per_chunk",
                  "train.boxes", "validation AP (t context grasps)", "GNP AP @3", "mlflow ui --backend-store-uri",
-                 "GNP vs its particle filter", "mean of GNP − PF per object"):
+                 "GNP vs its particle filter", "mean of GNP − PF per object", "The front", "IG CPU ms",
+                 "pf-ibis-10-replay"):
         assert text in page, text
     parity = pd.read_csv(t.work / t.report["sweep"] / "parity.csv")
     assert not parity.empty and set(parity["gnp"]) == {"gnp-ig"}
@@ -130,7 +132,7 @@ def test_cli_report_of_an_experiment_trained_elsewhere(two_sweeps, tmp_path, cap
     page = path.read_text()
     assert "no training runs in this experiment" in page and "no demo in this sweep" in page
     assert "no filter replayed the GNP" in page
-    assert len(_images(page)) == len(SWEEP_FIGURES)  # figures of a sweep without particle filters
+    assert len(_images(page)) == len(SWEEP_FIGURES) + 1  # figures 4-9 and the front, without filters
 
 
 def test_cli_report_names_a_missing_experiment(two_sweeps, tmp_path, capsys):

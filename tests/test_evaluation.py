@@ -71,6 +71,8 @@ def test_sweep_id_is_the_config_and_the_weights():
     assert sweep_id(config(gnp_importance_samples=512, gnp_information_gain="encoder"), MODELS) \
         == sweep_id(config(gnp_importance_samples=512), MODELS)
     assert sweep_id(weighted, MODELS) != sweep_id(config(gnp_importance_samples=512), MODELS)
+    assert sweep_id(config(front_importance_samples=[]), MODELS) == sweep_id(cfg, MODELS)
+    assert sweep_id(config(front_importance_samples=[32]), MODELS) != sweep_id(cfg, MODELS)
     with pytest.raises(ValueError, match="gnp_information_gain.*gnp_importance_samples > 0"):
         config(gnp_information_gain="weighted")
     other = {"boxes": replace(MODELS["boxes"], digest="cd" * 32)}

@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections import Counter
 
 import mlflow
+import pandas as pd
 import pytest
 
 from gnp.evaluation.names import STEP_METRICS
@@ -23,7 +24,7 @@ TINY = {
 }
 FIGURES = {f"figures/{name}" for name in (
     "fig4_gnp_vs_pf.png", "fig5_pf_particles.png", "fig6_steps_to_success.png",
-    "fig7_ig_vs_random.png", "fig8_planners.png", "fig9_pf_planning.png")}
+    "fig7_ig_vs_random.png", "fig8_planners.png", "fig9_pf_planning.png", "fig5_front.png")}
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +71,13 @@ def test_sweep_run_has_every_figure_and_table(pipeline_run):
     figures = {a.path for a in client.list_artifacts(parent, "figures")}
     assert figures == FIGURES
     top = {a.path for a in client.list_artifacts(parent)}
-    assert {"step_metrics.csv", "timings.csv", "fig10_demo.csv", "references.csv", "parity.csv"} <= top
+    assert {"step_metrics.csv", "timings.csv", "fig10_demo.csv", "references.csv", "parity.csv", "front.csv",
+            "bench.json"} <= top
+    front = pd.read_csv(work / report["sweep"] / "front.csv")
+    assert front["belief"].tolist() == ["gnp-ig", "pf-ibis-10-replay", "pf-sis-10-replay"]
+    assert (front["reference"] == "pf-ibis-10-replay").all() and (front["objects"] == 2).all()
+    assert front["update_cpu_ms"].gt(0).all() and front["ap_median_3"].between(0, 1).all(), \
+        "timed by bench.json; step 3, the last scored, as the sweep scored none of 2, 5, 10, 25"
     levels = client.get_run(parent).data.metrics
     assert {f"reference.boxes.{r}_median" for r in ("ap_force", "ap_prior", "ap_oracle")} <= set(levels)
     assert "reference.boxes.reachable_f20_mean" in levels

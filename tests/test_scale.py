@@ -277,7 +277,7 @@ def test_remote_tracking_server_holds_every_stage(cluster_pipeline, mlflow_serve
     parent = next(r for r in runs if _tags(r)["gnp.stage"] == "sweep")["info"]["run_id"]
     assert cluster_pipeline["sweep_run_id"] == parent
     figures = mlflow_server.get("artifacts/list", run_id=parent, path="figures")["files"]
-    assert len(figures) == 6 and all(f["path"].endswith(".png") for f in figures)
+    assert len(figures) == 7 and all(f["path"].endswith(".png") for f in figures)  # 4-9 and the front
     # artifacts went through the server into its artifact root, not into a local folder
     on_server = {p.name for p in mlflow_server.artifacts.rglob("*.png")}
     assert {Path(f["path"]).name for f in figures} <= on_server

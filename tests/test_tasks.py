@@ -17,6 +17,7 @@ import pytest
 
 from flows.generate import label_chunk_task, track_dataset
 from flows.sweep import (
+    bench_front,
     demo_table,
     evaluate_point,
     figures_and_tables,
@@ -29,6 +30,7 @@ from flows.train import train_task
 from gnp.config import Config
 from gnp.evaluation import runner
 from gnp.data import generate as gen
+from gnp.evaluation.front import BENCH_FILE, FRONT_FILE, front_table
 from gnp.evaluation.parity import parity_table
 from gnp.evaluation.sweep import (
     PARENT_FILE,
@@ -252,6 +254,39 @@ def test_importance_weighted_gnp_points_read_the_latent_as_the_training_dynamics
         "IG over the weighted draws picks its own grasps"
 
 
+@pytest.fixture(scope="module")
+def front_cfg(cfg: Config) -> Config:
+    """The tiny config with a front: the GNP with 8 importance-weighted draws replaying its grasps."""
+    return cfg.model_copy(update={"evaluation": cfg.evaluation.model_copy(
+        update={"front_importance_samples": (8,)})})
+
+
+def test_a_gnp_of_the_front_replays_exactly_the_grasps_the_gnp_acquired(
+        front_cfg: Config, evaluated, sweep_root: Path, dataset, models, uri: str, tmp_path: Path) -> None:
+    front = [p for p in points(front_cfg) if p.belief == "gnp" and p.replay]
+    assert [p.key for p in front] == ["gnp-is8-replay"], "the sweep's GNP is one-pass: no gnp-is0-replay"
+    store = SweepStore(tmp_path)
+    store.save("boxes", REPLAY_SOURCE, *SweepStore(sweep_root).load("boxes", REPLAY_SOURCE))
+    assert evaluate_point.fn(front_cfg, dataset[0], tmp_path, "boxes", front[0], models, uri) == "gnp-is8-replay"
+    records, replayed = store.load("boxes", front[0])
+    assert replayed == store.load("boxes", REPLAY_SOURCE)[1], "the same grasps, in the same order"
+    assert {0, 2} <= set(records["step"]) and records["ap"].dropna().between(0, 1).all()
+
+
+def test_the_fronts_beliefs_are_timed_once_into_bench_json(front_cfg: Config, dataset, models, uri: str,
+                                                           tmp_path: Path) -> None:
+    bench = bench_front.fn(front_cfg, dataset[0], tmp_path, {"boxes": models}, uri)
+    timed = bench["boxes"]
+    assert {"gnp", "gnp_sweep", "gnp_importance_weighted_ig", "pf", "config"} == set(timed)
+    assert set(timed["gnp_importance_weighted_ig"]) == {"8"} and set(timed["pf"]) == {"sis"}
+    assert set(timed["pf"]["sis"]) == {"5"} and timed["pf"]["sis"]["5"]["update"]["cpu_mean"] > 0
+    assert (timed["config"]["threads"], timed["config"]["n_objects"], timed["config"]["pool_size"]) == (1, 2, 20)
+    path = tmp_path / BENCH_FILE
+    before = path.stat().st_mtime_ns
+    assert bench_front.fn(front_cfg, dataset[0], tmp_path, {"boxes": models}, uri) == bench
+    assert path.stat().st_mtime_ns == before, "kept: a rerun does not time again"
+
+
 def test_reference_ap_is_kept_in_the_sweep_folder(cfg: Config, dataset, sweep_root: Path, models,
                                                   uri: str) -> None:
     table = reference_levels.fn(cfg, dataset[0], sweep_root, "boxes", models, uri)
@@ -301,9 +336,11 @@ def test_sweep_figures_are_written_and_logged(cfg: Config, evaluated, sweep_root
     demo = demo_table.fn(cfg, sweep_root, models, uri)
     metrics = metrics_table(results, cfg.evaluation.planners)
     parity = parity_table(results, REPLAY_SOURCE, n_boot=50)
+    front = front_table(results, None, REPLAY_SOURCE, cfg.evaluation, n_boot=50)
     figures = figures_and_tables.fn(sweep_root, parent, metrics, timing_table(results), references, parity,
-                                    demo, "tiny", uri)
-    assert len(figures) == 6 and all(Path(f).stat().st_size > 1000 for f in figures)
+                                    front, demo, "tiny", uri)
+    assert len(figures) == 7 and all(Path(f).stat().st_size > 1000 for f in figures)
+    assert pd.read_csv(sweep_root / FRONT_FILE)["belief"].tolist() == ["gnp-ig", "pf-sis-5-replay"]
     written = pd.read_csv(sweep_root / "step_metrics.csv")
     assert written[["family", "key", "planner", "step"]].equals(metrics[["family", "key", "planner", "step"]])
     for name in ("ap_median", "success_f20", "minforce_success"):
@@ -311,8 +348,8 @@ def test_sweep_figures_are_written_and_logged(cfg: Config, evaluated, sweep_root
     client = mlflow.MlflowClient(uri)
     assert {a.path for a in client.list_artifacts(parent, "figures")} == {
         f"figures/{Path(f).name}" for f in figures}
-    assert {"step_metrics.csv", "timings.csv", "references.csv", "parity.csv", "fig10_demo.csv"} <= {
-        a.path for a in client.list_artifacts(parent)}
+    assert {"step_metrics.csv", "timings.csv", "references.csv", "parity.csv", "front.csv",
+            "fig10_demo.csv"} <= {a.path for a in client.list_artifacts(parent)}
     replayed = parity[parity["pf"] == "pf-sis-5-replay"].set_index("step")["median_gap"]
     assert not replayed.empty
     logged = client.get_metric_history(parent, "parity.boxes.pf-sis-5-replay.median_gap")

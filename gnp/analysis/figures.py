@@ -4,9 +4,11 @@ Input is the step-metric table of a sweep (`gnp.evaluation.runner.aggregate` row
 point's params: key, belief, strategy, n_particles, pf_algorithm, replay, planner, family) and the
 update-timing table (key, belief, n_particles, pf_algorithm, update_wall_s mean/std, update_cpu_s
 mean/std), as `gnp.evaluation.sweep` builds them or `gnp.analysis.runs` loads them from MLflow.
-Figures 4–9, the Fig. 10 demo, training curves and the comparison of two sweeps each return a
-matplotlib Figure; `save_all` writes figures 4–9 as PNGs. They stay in one module so that every
-figure is drawn with the same line, band and axis helpers.
+Figures 4–9, the front (`fig5_front`, from `gnp.evaluation.front`'s table), the Fig. 10 demo,
+training curves and the comparison of two sweeps each return a matplotlib Figure; `save_all`
+writes figures 4–9 and the front as PNGs. Figures 4–9 show the sweep's own GNP points, not the
+front's GNPs that replay its grasps. They stay in one module so that every figure is drawn with
+the same line, band and axis helpers.
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ import pandas as pd  # noqa: E402
 from matplotlib import ticker  # noqa: E402
 
 from gnp.atomic import open_atomic  # noqa: E402
+from gnp.evaluation.front import front_label, steps_of  # noqa: E402
+from gnp.evaluation.names import sweep_gnp  # noqa: E402
 
 TARGET_SUCCESS = (0.6, 0.7, 0.8, 0.85, 0.9)
 DPI = 110
@@ -30,6 +34,11 @@ DPI = 110
 
 def _families(m: pd.DataFrame) -> list[str]:
     return sorted(m["family"].unique())
+
+
+def _gnp(m: pd.DataFrame) -> pd.DataFrame:
+    """The rows of the sweep's own GNP points (`gnp.evaluation.names.sweep_gnp`)."""
+    return m[sweep_gnp(m)]
 
 
 def _select(m: pd.DataFrame, **where) -> pd.DataFrame:
@@ -102,7 +111,7 @@ def fig4_gnp_vs_pf(m: pd.DataFrame, note: str | None = None,
     fig, axes = _axes(len(fams))
     mc = m[m["planner"] == "mc"]
     for ax, fam in zip(axes, fams, strict=True):
-        _ap_band(ax, _select(mc, family=fam, belief="gnp", strategy="ig"), "GNP (IG)")
+        _ap_band(ax, _select(_gnp(mc), family=fam, strategy="ig"), "GNP (IG)")
         pf = mc[(mc["family"] == fam) & (mc["belief"] == "pf") & (mc["pf_algorithm"] == "ibis")
                 & (mc["replay"])]
         if not pf.empty:
@@ -124,7 +133,7 @@ def fig5_pf_particles(m: pd.DataFrame, timings: pd.DataFrame, note: str | None =
         rows = mc[(mc["belief"] == "pf") & (mc["n_particles"] == n) & (mc["pf_algorithm"] == "ibis")
                   & (mc["replay"])].sort_values("step")
         _ap_band(left, rows, f"PF N={n}", band=n == counts[-1])
-    _ap_band(left, _select(mc, belief="gnp", strategy="ig"), "GNP", color="k")
+    _ap_band(left, _select(_gnp(mc), strategy="ig"), "GNP", color="k")
     left.set(xlabel="adaptation grasps", ylabel="average precision",
              title="AP vs particles (ibis; bands: largest N, GNP)")
     for pf_algorithm, marker in (("sis", "s"), ("ibis", "o")):
@@ -134,7 +143,7 @@ def fig5_pf_particles(m: pd.DataFrame, timings: pd.DataFrame, note: str | None =
             right.errorbar(rows["n_particles"], rows["update_cpu_mean"] * 1e3,
                            yerr=rows["update_cpu_std"] * 1e3, marker=marker, capsize=3,
                            label=f"PF {pf_algorithm} (CPU)")
-    gnp = timings[timings["belief"] == "gnp"]
+    gnp = _gnp(timings)
     if not gnp.empty:
         right.axhline(gnp["update_cpu_mean"].iloc[0] * 1e3, color="k", ls="--", label="GNP (CPU)")
     right.set(xscale="log", yscale="log", xlabel="particles N", ylabel="update time per grasp (ms, CPU)",
@@ -154,6 +163,46 @@ def _plain_log_labels(axis) -> None:
     """Plain labels on a log axis; minor ticks are labelled only when it spans about a decade."""
     axis.set_major_formatter(_PlainLogFormatter())
     axis.set_minor_formatter(_PlainLogFormatter(labelOnlyBase=False, minor_thresholds=(1, 0.5)))
+
+
+FRONT_MARKERS = (("gnp", "", "*", "GNP (chose the grasps)"), ("gnp-one-pass", "", "D", "GNP one-pass"),
+                 ("gnp-importance", "", "o", "GNP + K weighted draws"), ("pf", "sis", "s", "PF sis"),
+                 ("pf", "ibis", "^", "PF ibis"))
+"""(kind, pf_algorithm, marker, legend) of the front's beliefs (`gnp.evaluation.front.KINDS`)."""
+FRONT_AP_STEPS = (5, 10)
+
+
+def fig5_front(front: pd.DataFrame, note: str | None = None) -> plt.Figure:
+    """The front (`gnp.evaluation.front`): median AP after 5 and after 10 grasps (the last step
+    the front holds when it has neither) against the CPU time of one belief update, log axis, one
+    labelled marker per belief; one row per family."""
+    held = steps_of(front)
+    steps = [s for s in FRONT_AP_STEPS if s in held] or held[-1:]
+    fams = _families(front) or ["(no beliefs)"]
+    fig, axes = plt.subplots(len(fams), max(len(steps), 1), figsize=(5.2 * max(len(steps), 1), 4.0 * len(fams)),
+                             squeeze=False, layout="constrained")
+    for row, fam in zip(axes, fams, strict=True):
+        beliefs = front[front["family"] == fam]
+        for ax, step in zip(row, steps, strict=False):
+            column = f"ap_median_{step}"
+            for kind, pf_algorithm, marker, label in FRONT_MARKERS:
+                rows = beliefs[(beliefs["kind"] == kind) & (beliefs["pf_algorithm"].fillna("") == pf_algorithm)
+                               & beliefs["update_cpu_ms"].notna() & beliefs[column].notna()]
+                if rows.empty:
+                    continue
+                ax.scatter(rows["update_cpu_ms"], rows[column], marker=marker, s=110 if marker == "*" else 45,
+                           label=label, zorder=3)
+                for _, r in rows.iterrows():
+                    ax.annotate(front_label(r), (r["update_cpu_ms"], r[column]), textcoords="offset points",
+                                xytext=(4, 4), fontsize=7.5)
+            if ax.collections:
+                ax.set_xscale("log")
+                _plain_log_labels(ax.xaxis)
+            ax.set(title=f"{fam}: after {step} grasps", xlabel="CPU ms per belief update (one thread)",
+                   ylabel="median average precision")
+        if not steps:
+            row[0].set(title=f"{fam}: no scored step")
+    return _finish(fig, axes.ravel(), "Fig. 5: the front, AP against the cost of a belief update", note)
 
 
 def steps_to_reach(rows: pd.DataFrame, column: str, target: float) -> float:
@@ -190,7 +239,7 @@ def fig6_steps_to_success(m: pd.DataFrame, note: str | None = None,
                              squeeze=False, layout="constrained")
     width = 0.38
     x = np.arange(len(TARGET_SUCCESS))
-    mc = m[(m["planner"] == "mc") & (m["belief"] == "gnp")]
+    mc = _gnp(m[m["planner"] == "mc"])
     top = max(1.0, float(m["step"].max()))
     for i, fam in enumerate(fams):
         for j, (col, level, relative) in enumerate(levels):
@@ -225,7 +274,7 @@ def fig7_ig_vs_random(m: pd.DataFrame, note: str | None = None) -> plt.Figure:
     """GNP median AP per step under IG and random acquisition."""
     fams = _families(m)
     fig, axes = _axes(len(fams))
-    mc = m[(m["planner"] == "mc") & (m["belief"] == "gnp")]
+    mc = _gnp(m[m["planner"] == "mc"])
     for ax, fam in zip(axes, fams, strict=True):
         for strategy in ("ig", "random"):
             _ap_band(ax, _select(mc, family=fam, strategy=strategy), strategy)
@@ -250,7 +299,8 @@ def _minforce(m: pd.DataFrame, groups: list[tuple[str, pd.DataFrame]], title: st
 
 def fig8_planners(m: pd.DataFrame, note: str | None = None) -> plt.Figure:
     """Min-force task with the GNP: Monte Carlo vs Most Likely planner."""
-    gnp = m[(m["belief"] == "gnp") & (m["strategy"] == "ig")]
+    gnp = _gnp(m)
+    gnp = gnp[gnp["strategy"] == "ig"]
     groups = [(f"{fam} {planner.upper()}", _select(gnp, family=fam, planner=planner))
               for fam in _families(m) for planner in ("mc", "ml")]
     return _minforce(m, groups, "Fig. 8: Monte Carlo vs Most Likely (GNP)", note)
@@ -262,7 +312,7 @@ def fig9_pf_planning(m: pd.DataFrame, note: str | None = None) -> plt.Figure:
     pf = m[(m["belief"] == "pf") & (m["planner"] == "mc") & (m["family"] == fam)
            & (m["pf_algorithm"] == "ibis") & (m["replay"])]
     groups = [(f"PF N={n}", pf[pf["n_particles"] == n]) for n in sorted(pf["n_particles"].unique())]
-    groups.append(("GNP", _select(m, family=fam, belief="gnp", strategy="ig", planner="mc")))
+    groups.append(("GNP", _select(_gnp(m), family=fam, strategy="ig", planner="mc")))
     return _minforce(m, groups, f"Fig. 9: particle filters on the min-force task ({fam})", note)
 
 
@@ -354,16 +404,19 @@ def fig_compare(a: pd.DataFrame, b: pd.DataFrame, labels: tuple[str, str], point
 
 SWEEP_FIGURES = ("fig4_gnp_vs_pf.png", "fig5_pf_particles.png", "fig6_steps_to_success.png",
                  "fig7_ig_vs_random.png", "fig8_planners.png", "fig9_pf_planning.png")
+FRONT_FIGURE = "fig5_front.png"
 
 
 def sweep_figures(metrics: pd.DataFrame, timings: pd.DataFrame, note: str | None = None,
-                  references: pd.DataFrame | None = None) -> dict[str, plt.Figure]:
-    """Figures 4–9 by file name (`SWEEP_FIGURES`); `references` adds Fig. 4's reference lines
-    and Fig. 6's success ceilings."""
+                  references: pd.DataFrame | None = None,
+                  front: pd.DataFrame | None = None) -> dict[str, plt.Figure]:
+    """Figures 4–9 by file name (`SWEEP_FIGURES`), and with `front` the front (`FRONT_FIGURE`);
+    `references` adds Fig. 4's reference lines and Fig. 6's success ceilings."""
     figures = (fig4_gnp_vs_pf(metrics, note, references), fig5_pf_particles(metrics, timings, note),
                fig6_steps_to_success(metrics, note, references), fig7_ig_vs_random(metrics, note),
                fig8_planners(metrics, note), fig9_pf_planning(metrics, note))
-    return dict(zip(SWEEP_FIGURES, figures, strict=True))
+    out = dict(zip(SWEEP_FIGURES, figures, strict=True))
+    return out if front is None else out | {FRONT_FIGURE: fig5_front(front, note)}
 
 
 def save(fig: plt.Figure, path: Path) -> Path:
@@ -376,7 +429,7 @@ def save(fig: plt.Figure, path: Path) -> Path:
 
 
 def save_all(metrics: pd.DataFrame, timings: pd.DataFrame, out: Path, note: str | None = None,
-             references: pd.DataFrame | None = None) -> list[Path]:
-    """Write figures 4–9 as PNGs into `out`; returns their paths."""
-    figures = sweep_figures(metrics, timings, note, references)
+             references: pd.DataFrame | None = None, front: pd.DataFrame | None = None) -> list[Path]:
+    """Write figures 4–9 (and with `front` the front's) as PNGs into `out`; returns their paths."""
+    figures = sweep_figures(metrics, timings, note, references, front)
     return [save(fig, Path(out) / name) for name, fig in figures.items()]

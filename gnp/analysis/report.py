@@ -1,7 +1,8 @@
 """`gnp report`: one self-contained HTML page of an experiment, read without MLflow or Python.
 
 The page shows the config, the dataset summary, training curves, figures 4–9, the GNP's paired
-gap to its particle filters, the belief-update timing table, the Fig. 10 demo and every MLflow
+gap to its particle filters, the front (each belief's cost against its AP), the belief-update
+timing table, the Fig. 10 demo and every MLflow
 run with a link into `mlflow ui`. Figures are drawn by `gnp.analysis.figures` from what
 `gnp.analysis.runs` loads, and embedded as PNG.
 """
@@ -37,9 +38,12 @@ CAPTIONS = {
     "fig8_planners.png": "Minimum-force task with the GNP: success and normalised regret (successful grasps "
                          "only), Monte Carlo vs Most Likely planner.",
     "fig9_pf_planning.png": "Minimum-force task with particle filters of each size (Monte Carlo planner).",
+    "fig5_front.png": "The front: median AP after 5 and after 10 adaptation grasps against the CPU time of "
+                      "one belief update (log axis), one marker per belief.",
 }
 
-SECTIONS = {"glance": "at a glance", "figures": "figures 4–9", "parity": "GNP vs filter", "fig10": "Fig. 10",
+SECTIONS = {"glance": "at a glance", "figures": "figures 4–9", "parity": "GNP vs filter", "front": "front",
+            "fig10": "Fig. 10",
             "timings": "timings", "training": "training", "dataset": "dataset", "runs": "MLflow runs",
             "config": "config"}
 
@@ -141,6 +145,19 @@ def render(exp: Experiment, ui: str = DEFAULT_UI) -> str:
                      "test objects: the difference of the medians (Fig. 4) and the mean of the per-object "
                      "differences.</p>")
         parts.append(_table(tables.parity_summary(s.parity)))
+
+    parts.append('<h2 id="front">The front: what each belief costs against how well it predicts</h2>')
+    if s.front is None or s.front.empty:
+        parts.append("<p><em>this sweep has no front (it predates it, or has no GNP with information "
+                     "gain)</em></p>")
+    else:
+        parts.append("<p>CPU time of one belief update and of one information-gain choice among 20 "
+                     "candidates (one thread, the sweep's models and first test objects), against the median "
+                     "AP and the mean per-object AP gap to the reference filter, with a bootstrap 95 % "
+                     "interval. The GNPs other than the sweep's own and the filters replayed its grasps, so "
+                     "all pair up object by object.</p>")
+        parts.append(_figure(figures.fig5_front(s.front, s.note), "fig5_front", CAPTIONS[figures.FRONT_FIGURE]))
+        parts.append(_table(tables.front_summary(s.front)))
 
     parts.append('<h2 id="fig10">Fig. 10: weighted blocks (the robot demo, in simulation)</h2>')
     if s.demo is None:

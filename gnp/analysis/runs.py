@@ -1,8 +1,8 @@
 """An experiment as MLflow holds it, loaded into pandas for figures, notebooks and reports.
 
 Everything comes from the tracking store (a local SQLite file or a remote server): step metrics
-are rebuilt from the `evaluate` child runs' metric histories, the timing and Fig. 10 tables are
-the `sweep` run's artifacts, training curves are the `train` runs' per-epoch metrics, and the
+are rebuilt from the `evaluate` child runs' metric histories, the timing, parity, front and
+Fig. 10 tables are the `sweep` run's artifacts, training curves are the `train` runs' per-epoch metrics, and the
 dataset summary is the `dataset` run's metrics (docs/design.md §9 names throughout). Tables carry
 the current column names of `gnp.evaluation.names` also for sweeps logged before them. The module
 stays whole: every loader is a few lines over the same client and artifact helpers.
@@ -22,6 +22,7 @@ import pandas as pd
 from mlflow.entities import Run
 from mlflow.utils.mlflow_tags import MLFLOW_PARENT_RUN_ID, MLFLOW_RUN_NAME
 
+from gnp.evaluation.front import FRONT_FILE
 from gnp.evaluation.names import STEP_METRICS, current_names
 from gnp.evaluation.parity import PARITY_FILE
 from gnp.tracking import tracking_uri as resolve_uri
@@ -55,6 +56,8 @@ class Sweep:
     parity: pd.DataFrame | None = None
     """The GNP's paired gap to each replaying filter (`gnp.evaluation.parity`), None for sweeps
     without one."""
+    front: pd.DataFrame | None = None
+    """Each belief's cost against its AP (`gnp.evaluation.front`), None for sweeps without it."""
 
     @property
     def run_id(self) -> str:
@@ -220,7 +223,8 @@ def load_sweep(name: str, tracking_uri: str | None = None, sweep: str | None = N
                  demo=_artifact_csv(c, run.info.run_id, "fig10_demo.csv"),
                  n_objects=_n_objects(c, children[0].info.run_id),
                  references=_artifact_csv(c, run.info.run_id, "references.csv"),
-                 parity=_artifact_csv(c, run.info.run_id, PARITY_FILE))
+                 parity=_artifact_csv(c, run.info.run_id, PARITY_FILE),
+                 front=_artifact_csv(c, run.info.run_id, FRONT_FILE))
 
 
 def training_history(c: mlflow.MlflowClient, runs: list[Run]) -> pd.DataFrame:

@@ -1,8 +1,11 @@
-"""Tables a reader compares at a glance: belief-update timings and two sweeps side by side."""
+"""Tables a reader compares at a glance: belief-update timings, the front and two sweeps side by side."""
 
 from __future__ import annotations
 
 import pandas as pd
+
+from gnp.evaluation.front import front_label, steps_of
+from gnp.evaluation.names import sweep_gnp
 
 COMPARE_METRICS = ("ap_median", "success_f20", "success_f10", "minforce_success", "minforce_regret")
 
@@ -61,6 +64,32 @@ def parity_summary(parity: pd.DataFrame) -> pd.DataFrame:
             for _, r in parity.sort_values(["family", "pf", "step"]).iterrows()]
     return pd.DataFrame(rows, columns=["family", "GNP", "filter (replay)", "step", "objects",
                                        "median GNP − median PF", "mean of GNP − PF per object"])
+
+
+def front_summary(front: pd.DataFrame) -> pd.DataFrame:
+    """The front (`gnp.evaluation.front`) as a reader scans it: one row per (family, belief), its
+    CPU ms per update and per IG choice, median AP and paired mean gap to the reference filter
+    (with its bootstrap 95 % interval) at each step the front holds."""
+    steps = steps_of(front)
+
+    def gap(r, step: int) -> str:
+        name = f"mean_gap_{step}"
+        return "" if pd.isna(r[name]) else f"{r[name]:+.3f} [{r[name + '_lo']:+.3f}, {r[name + '_hi']:+.3f}]"
+
+    def ms(value: float) -> str:
+        return "" if pd.isna(value) else _ms(value / 1e3)
+
+    rows = []
+    for _, r in front.iterrows():
+        row = {"family": r["family"], "belief": front_label(r), "point": r["belief"],
+               "update CPU ms": ms(r["update_cpu_ms"]), "IG CPU ms": ms(r["ig_cpu_ms"])}
+        for step in steps:
+            row[f"AP @{step}"] = r[f"ap_median_{step}"]
+            row[f"gap @{step}"] = gap(r, step)
+        rows.append(row | {"reference": r["reference"], "objects": int(r["objects"])})
+    return pd.DataFrame(rows, columns=["family", "belief", "point", "update CPU ms", "IG CPU ms",
+                                       *(f"{what} @{s}" for s in steps for what in ("AP", "gap")),
+                                       "reference", "objects"])
 
 
 def training_summary(runs: list) -> pd.DataFrame:
@@ -134,7 +163,7 @@ def headline(metrics: pd.DataFrame, timings: pd.DataFrame) -> pd.DataFrame:
             last = pf[pf["n_particles"] == n].sort_values("step").iloc[-1]
             row[f"PF ibis N={n} AP @{int(last['step'])}"] = last["ap_median"]
         tf = timings[timings["family"] == fam]
-        g = tf[tf["belief"] == "gnp"]
+        g = tf[sweep_gnp(tf)]
         if not g.empty:
             row["GNP update (CPU ms)"] = 1e3 * g["update_cpu_mean"].mean()
         p = tf[(tf["belief"] == "pf") & (tf["pf_algorithm"] == "ibis")]

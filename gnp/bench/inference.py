@@ -2,8 +2,10 @@
 
 `run` takes the model and per-object grasp data, so the same measurement works on trained models
 and real test objects; `random_problem` builds a randomly initialised GNP of the default sizes for
-a quick run. One thread (`torch.set_num_threads(1)`) for per-core figures; wall and CPU time are
-both reported as mean ± std over every timed call.
+a quick run, and `run_on_sweep` times the beliefs of a sweep's front (`gnp.evaluation.front`) on
+its own models and test objects. The GNP beliefs come from a config's `evaluation` section
+(`gnp.evaluation.beliefs`), as the sweep builds them. One thread (`torch.set_num_threads(1)`) for
+per-core figures; wall and CPU time are both reported as mean ± std over every timed call.
 """
 
 from __future__ import annotations
@@ -11,18 +13,28 @@ from __future__ import annotations
 import statistics
 import time
 from collections.abc import Callable, Sequence
-from typing import NamedTuple
+from pathlib import Path
+from typing import TYPE_CHECKING, NamedTuple
 
 import torch
 from torch import Tensor, nn
 
 from gnp.acquisition import bald, info_gain
-from gnp.inference.amortized import AmortizedBelief
+from gnp.config import Config, EvaluationConfig
+from gnp.evaluation.beliefs import ONE_PASS, front_options, gnp_belief
 from gnp.inference.belief import AmortizedModel, Belief, Likelihood
 from gnp.inference.models import GNPModel, ObservationLikelihood
 from gnp.inference.particle_filter import ParticleFilter
 from gnp.models.config import ModelConfig
-from gnp.models.gnp import GNP
+from gnp.models.gnp import GNP, ObservationModel
+
+if TYPE_CHECKING:
+    from gnp.evaluation.runner import TestSet
+
+IMPORTANCE_KEYS = {"encoder": "gnp_importance", "weighted": "gnp_importance_weighted_ig"}
+"""Result key of the K-draw GNPs by the posterior their information gain measures."""
+SWEEP_BENCH = {"n_objects": 20, "n_updates": 25, "pool_size": 20}
+"""What `run_on_sweep` times: updates per object and the IG pool, on the first test objects."""
 
 
 class BenchObject(NamedTuple):
@@ -83,39 +95,46 @@ def run(
     pool_size: int = 20,
     seed: int = 0,
     importance_samples: Sequence[int] = (2048,),
+    evaluation: EvaluationConfig | None = None,
+    importance_information_gains: Sequence[str] = tuple(IMPORTANCE_KEYS),
 ) -> dict:
-    """Seconds per belief update and per IG scoring of a pool of `pool_size`, for the GNP belief,
-    the GNP belief with each number of importance-weighted draws (`gnp_importance`, its prior
-    N(0, I): the cost does not depend on it; `gnp_importance_weighted_ig`, the same with the
-    information gain of the weighted draws) and each particle-filter method and size, with
-    their ratios of the means to the plain GNP's."""
-    def measure(belief: Belief, score: Callable, pf: bool, objs: Sequence[BenchObject], n: int):
-        return _measure(belief, score, objs, pf, n, pool_size, seed)
+    """Seconds per belief update and per IG scoring of a pool of `pool_size`, with their ratios
+    of the means to the one-pass GNP's, for
+    - `gnp`: the one-pass GNP belief (the encoder's posterior alone);
+    - `gnp_importance`, `gnp_importance_weighted_ig`: that belief with each number of
+      importance-weighted draws (its prior N(0, I): the cost does not depend on it), with the
+      information gain of the encoder's Gaussians and of the weighted draws, for each of
+      `importance_information_gains`;
+    - `gnp_sweep`, only with `evaluation` given: the GNP belief that section configures (what
+      a sweep's GNP ran);
+    - `pf`: each particle-filter method and size.
+    The GNP beliefs take `evaluation`'s other options (`gnp.evaluation.beliefs.gnp_belief`)."""
+    def measure(belief: Belief, score: Callable, pf: bool) -> dict:
+        _measure(belief, score, objects[:1], pf, 1, pool_size, seed)  # warm-up, not reported
+        m = _measure(belief, score, objects, pf, n_updates, pool_size, seed)
+        if "gnp" in result:
+            m["ratio"] = _ratios(m, result["gnp"])
+        return m
 
+    ev = evaluation or EvaluationConfig()
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
+    result: dict = {}
     try:
-        gnp = AmortizedBelief(model, seed=seed)
-        measure(gnp, info_gain.score, False, objects[:1], 1)  # warm-up, not reported
-        result = {"gnp": measure(gnp, info_gain.score, False, objects, n_updates)}
-        for key, ig in (("gnp_importance", "encoder"), ("gnp_importance_weighted_ig", "weighted")):
-            result[key] = {}
-            for k in importance_samples:
-                weighted = AmortizedBelief(model, seed=seed, importance_samples=k,
-                                           information_gain=ig)
-                measure(weighted, info_gain.score, False, objects[:1], 1)
-                m = measure(weighted, info_gain.score, False, objects, n_updates)
-                m["ratio"] = _ratios(m, result["gnp"])
-                result[key][str(k)] = m
+        result["gnp"] = measure(gnp_belief(ev, model, seed, **ONE_PASS), info_gain.score, False)
+        for ig in importance_information_gains:
+            result[IMPORTANCE_KEYS[ig]] = {
+                str(k): measure(gnp_belief(ev, model, seed, **front_options(k) | {"information_gain": ig}),
+                                info_gain.score, False)
+                for k in importance_samples}
+        if evaluation is not None:
+            result["gnp_sweep"] = measure(gnp_belief(evaluation, model, seed), info_gain.score, False)
         pf: dict[str, dict] = {}
         for method in methods:
             pf[method] = {}
             for n in n_particles:
                 belief = ParticleFilter(likelihood, prior_low, prior_high, n, method, seed)
-                measure(belief, bald.score, True, objects[:1], 1)
-                m = measure(belief, bald.score, True, objects, n_updates)
-                m["ratio"] = _ratios(m, result["gnp"])
-                pf[method][str(n)] = m
+                pf[method][str(n)] = measure(belief, bald.score, True)
         result["pf"] = pf
     finally:
         torch.set_num_threads(threads)
@@ -124,6 +143,8 @@ def run(
         "n_particles": list(n_particles), "methods": list(methods),
         "importance_samples": list(importance_samples), "torch": torch.__version__,
     }
+    if evaluation is not None:
+        result["config"]["evaluation"] = evaluation.model_dump(mode="json")
     return result
 
 
@@ -165,11 +186,7 @@ def random_problem(
 def run_on_dataset(dataset_root: str, bundle: str, family: str | None = None, n_objects: int = 100,
                    **kwargs) -> dict:
     """`run` on real test objects (their candidate pools) with trained models: a registry URI
-    of a GNP (`models:/gnp-boxes-gnp@champion`) or a bundle file.
-
-    The PF prior box spans every object's CoM box (normalised bounding box of its cloud) and
-    the full mass and friction ranges.
-    """
+    of a GNP (`models:/gnp-boxes-gnp@champion`) or a bundle file (`run_on_tests`)."""
     from gnp.evaluation.runner import prepare
     if str(bundle).startswith("models:/"):  # a registered GNP and its observation model
         from gnp.models.registry import load_pair
@@ -180,10 +197,36 @@ def run_on_dataset(dataset_root: str, bundle: str, family: str | None = None, n_
 
         gnp, observation = load_bundle(bundle)
     tests = prepare(dataset_root, gnp, observation, n_objects, None if family is None else (family,))
+    result = run_on_tests(tests, gnp, observation, **kwargs)
+    result["config"] |= {"dataset": str(dataset_root), "models": str(bundle)}
+    return result
+
+
+def run_on_tests(tests: TestSet, gnp: GNP, observation: ObservationModel, **kwargs) -> dict:
+    """`run` on prepared test objects (their candidate pools, `gnp.evaluation.runner.prepare`).
+
+    The PF prior box spans every object's CoM box (normalised bounding box of its cloud) and
+    the full mass and friction ranges.
+    """
     objects = [BenchObject(g.pool_inputs, p.pool_inputs, torch.as_tensor(g.pool_labels, dtype=torch.float32))
                for g, p in zip(tests.gnp, tests.pf, strict=True)]
     low = torch.stack([b[0] for b in tests.prior_boxes]).min(0).values
     high = torch.stack([b[1] for b in tests.prior_boxes]).max(0).values
-    result = run(GNPModel(gnp), ObservationLikelihood(observation), objects, low, high, **kwargs)
-    result["config"] |= {"dataset": str(dataset_root), "models": str(bundle)}
-    return result
+    return run(GNPModel(gnp), ObservationLikelihood(observation), objects, low, high, **kwargs)
+
+
+def run_on_sweep(cfg: Config, dataset_root: str | Path, family: str, gnp: GNP,
+                 observation: ObservationModel) -> dict:
+    """`run` for the front of a sweep of `cfg` (`gnp.evaluation.front`), on its models and the
+    first of its family's test objects (`SWEEP_BENCH`): the sweep's GNP (`gnp_sweep`), the
+    one-pass GNP, each K of `front_importance_samples` with the weighted draws' information gain
+    (as the front's GNPs, `gnp.evaluation.beliefs.front_options`) and each PF algorithm × count."""
+    from gnp.evaluation.runner import prepare
+
+    ev = cfg.evaluation
+    n = SWEEP_BENCH["n_objects"] if ev.max_objects is None else min(SWEEP_BENCH["n_objects"], ev.max_objects)
+    tests = prepare(dataset_root, gnp, observation, n, (family,))
+    return run_on_tests(tests, gnp, observation, n_particles=ev.particle_counts, methods=ev.pf_algorithms,
+                        n_updates=SWEEP_BENCH["n_updates"], pool_size=SWEEP_BENCH["pool_size"],
+                        seed=cfg.seed, importance_samples=ev.front_importance_samples, evaluation=ev,
+                        importance_information_gains=("weighted",))

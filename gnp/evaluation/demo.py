@@ -4,7 +4,8 @@ For each block, antipodal collision-free grasps at 5 N are labelled by the simul
 into an adaptation pool and a test pool. Success over 20 test trials — each trial a fresh set of
 `trial_pool` test candidates — is measured for the geometry-only baseline (a random antipodal
 grasp, what the paper's @0 column ran), for the GNP with no adaptation, and for the GNP after
-10 information-gain adaptation grasps (the paper's @10 column).
+10 information-gain adaptation grasps (the paper's @10 column). The GNP belief is the one the
+config's `evaluation` section sets (`gnp.evaluation.beliefs`), its importance weights' prior N(0, I).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import torch
 from gnp.acquisition import choose
 from gnp.config import Config, GraspConfig
 from gnp.data.features import dense_cloud, global_cloud, grasp_vectors, local_clouds
-from gnp.inference.amortized import AmortizedBelief
+from gnp.evaluation.beliefs import gnp_belief
 from gnp.inference.models import GNPModel
 from gnp.models.gnp import GNP
 from gnp.objects import Dynamics, make_box
@@ -65,7 +66,7 @@ def run_demo(cfg: Config, gnp: GNP, n_adapt: int = 10, n_trials: int = 20, n_poo
         with torch.no_grad():
             x = gnp.embed(cloud[None], torch.from_numpy(vectors)[None], torch.from_numpy(local)[None])[0]
         adapt_idx, test_idx = np.arange(n_pool), np.arange(n_pool, 2 * n_pool)
-        belief = AmortizedBelief(model, seed=seed)
+        belief = gnp_belief(cfg.evaluation, model, seed)
         trials = [rng.choice(test_idx, trial_pool, replace=False) for _ in range(n_trials)]
 
         def success(chooser) -> int:

@@ -1,6 +1,6 @@
-"""The MLflow runs of a sweep (docs/design.md §9): one `sweep` parent run, with figures 4–9 and the
-tables as artifacts (the reference levels and the GNP's gap to its filters also as metrics), and
-one `evaluate` child run per point and planner.
+"""The MLflow runs of a sweep (docs/design.md §9): one `sweep` parent run, with figures 4–9, the
+front and the tables as artifacts (the reference levels and the GNP's gap to its filters also as
+metrics), and one `evaluate` child run per point and planner.
 
 Each function finds what an earlier, interrupted sweep already logged and adds only the rest, so a
 resumed sweep logs every run once; `flows/sweep.py` runs them as Prefect tasks.
@@ -21,6 +21,7 @@ from gnp import tracking
 from gnp.analysis.figures import save_all
 from gnp.atomic import open_atomic
 from gnp.config import Config
+from gnp.evaluation.front import BENCH_FILE, FRONT_FILE
 from gnp.evaluation.names import point_params
 from gnp.evaluation.parity import COLUMNS as PARITY_COLUMNS
 from gnp.evaluation.parity import PARITY_FILE
@@ -120,11 +121,11 @@ def parity_metrics(parity: pd.DataFrame) -> list[Metric]:
 
 
 def figures_and_tables(sweep_root: Path, parent: str, metrics: pd.DataFrame, timings: pd.DataFrame,
-                       references: pd.DataFrame, parity: pd.DataFrame, demo: pd.DataFrame | None, note: str,
-                       tracking_uri: str | None = None) -> list[str]:
-    """Figures 4–9 and the sweep's tables, written to the sweep folder and logged to `parent`
-    (with the reference levels and the GNP's gap to its filters as metrics); returns the
-    figures' paths."""
+                       references: pd.DataFrame, parity: pd.DataFrame, front: pd.DataFrame,
+                       demo: pd.DataFrame | None, note: str, tracking_uri: str | None = None) -> list[str]:
+    """Figures 4–9, the front's figure and the sweep's tables (`front.csv` and the `bench.json`
+    it was timed by among them), written to the sweep folder and logged to `parent` (with the
+    reference levels and the GNP's gap to its filters as metrics); returns the figures' paths."""
     client = mlflow.MlflowClient(tracking.tracking_uri(tracking_uri))
     store = SweepStore(sweep_root)
     summary = [Metric(f"reference.{k}", v, 0, 0) for k, v in reference_summary(references).items()]
@@ -132,7 +133,10 @@ def figures_and_tables(sweep_root: Path, parent: str, metrics: pd.DataFrame, tim
     log_in_batches(client, parent, summary)
     client.log_artifact(parent, str(store.write_table("references.csv", references)))
     client.log_artifact(parent, str(store.write_table(PARITY_FILE, parity)))
-    figures = save_all(metrics, timings, Path(sweep_root) / "figures", note, references)
+    client.log_artifact(parent, str(store.write_table(FRONT_FILE, front)))
+    if (bench := Path(sweep_root) / BENCH_FILE).is_file():
+        client.log_artifact(parent, str(bench))
+    figures = save_all(metrics, timings, Path(sweep_root) / "figures", note, references, front)
     for path in figures:
         client.log_artifact(parent, str(path), "figures")
     client.log_artifact(parent, str(store.write_table("step_metrics.csv", metrics)))

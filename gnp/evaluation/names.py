@@ -25,11 +25,21 @@ particle-filter algorithm (sis, ibis). Sweeps write both; readers take either (`
 
 
 def point_params(family: str, point: Point, planner: str) -> dict[str, str]:
-    """The params of one `evaluate` run; `pf_algorithm` (and `pf_method`) is empty for the GNP."""
+    """The params of one `evaluate` run; `pf_algorithm` (and `pf_method`) is empty for the GNP,
+    and a GNP of the front that replays the sweep's grasps adds its `importance_samples`."""
     pf_algorithm = point.pf_algorithm if point.belief == "pf" else ""
+    front = {} if point.importance_samples is None else {"importance_samples": str(point.importance_samples)}
     return {"method": point.belief, "strategy": point.strategy, "n_particles": str(point.n_particles),
             "pf_method": pf_algorithm, "replay": str(point.replay), "planner": planner,
-            "family": family, "point": point.key, "belief": point.belief, "pf_algorithm": pf_algorithm}
+            "family": family, "point": point.key, "belief": point.belief, "pf_algorithm": pf_algorithm,
+            **front}
+
+
+def sweep_gnp(table: pd.DataFrame) -> pd.Series:
+    """Rows of `table` (step metrics or timings) of the sweep's own GNP points (`gnp-STRATEGY`),
+    not of the front's GNPs that replay its grasps (`gnp-isK-replay`), which figures 4–9 leave out."""
+    gnp = table["belief"] == "gnp"
+    return gnp & ~table["key"].astype(str).str.endswith("-replay") if "key" in table else gnp
 
 
 def current_names(table: pd.DataFrame) -> pd.DataFrame:

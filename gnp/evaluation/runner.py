@@ -2,7 +2,8 @@
 
 A point is a belief — the GNP, or a particle filter with its particle count and algorithm (SIS,
 IBIS) — and an acquisition strategy, and for the PF whether it replays the GNP's acquired grasps
-(as in the paper) or chooses its own. Grasps are embedded once per object: the GNP belief takes
+(as in the paper) or chooses its own; the front's other GNP beliefs (`gnp.evaluation.front`)
+replay them too. Grasps are embedded once per object: the GNP belief takes
 grasp embeddings, the PF takes the observation model's decoder features, and both see the same
 objects, the same evaluation grasps and — through per-object seeds — the same candidate pools.
 """
@@ -17,11 +18,11 @@ import torch
 from torch import Tensor
 
 from gnp.acquisition import STRATEGIES
-from gnp.config import Config
+from gnp.config import Config, EvaluationConfig
 from gnp.data.dataset import GraspDataset
 from gnp.evaluation.adaptation import ObjectGrasps, adapt
+from gnp.evaluation.beliefs import front_options, gnp_belief
 from gnp.evaluation.names import STEP_METRICS
-from gnp.inference.amortized import AmortizedBelief
 from gnp.inference.models import GNPModel, ObservationLikelihood
 from gnp.inference.particle_filter import ParticleFilter, prior_box
 from gnp.models.config import DYNAMICS_DIM
@@ -36,13 +37,19 @@ BELIEFS = ("gnp", "pf")
 @dataclass(frozen=True)
 class Point:
     """One sweep point: a belief (`BELIEFS`), its acquisition strategy and, for a particle
-    filter, its particle count, algorithm (sis, ibis) and whether it replays the GNP's grasps."""
+    filter, its particle count, algorithm (sis, ibis) and whether it replays the GNP's grasps.
+
+    A GNP that replays them is a belief of the front (`gnp.evaluation.front`): the encoder's
+    one-pass posterior with `importance_samples` = K weighted draws (0: none,
+    `gnp.evaluation.beliefs.front_options`); `importance_samples` is None for every other point,
+    whose GNP is the one the config's `evaluation` section sets."""
 
     belief: str
     strategy: str
     n_particles: int = 0
     pf_algorithm: str = "ibis"
     replay: bool = False
+    importance_samples: int | None = None
 
     def __post_init__(self) -> None:
         if self.belief not in BELIEFS:
@@ -51,13 +58,21 @@ class Point:
             raise ValueError(f"strategy must be one of {STRATEGIES}, got {self.strategy!r}")
         if self.belief == "pf" and self.n_particles < 1:
             raise ValueError("a particle filter needs n_particles >= 1")
+        front = self.belief == "gnp" and self.replay
+        if front != (self.importance_samples is not None):
+            raise ValueError("a GNP replaying the sweep's grasps needs importance_samples (0 for the "
+                             "one-pass GNP), and only it takes them")
+        if front and (self.importance_samples < 0 or self.strategy != "ig"):
+            raise ValueError(f"a replaying GNP replays IG grasps with importance_samples >= 0, got "
+                             f"{self.strategy!r}, {self.importance_samples}")
 
     @property
     def key(self) -> str:
-        """`gnp-STRATEGY` or `pf-ALGORITHM-N-SOURCE` (docs/design.md §9): the name of the point's
-        files in the sweep folder and of its `evaluate` runs, so what a resumed sweep reuses."""
+        """`gnp-STRATEGY`, `gnp-isK-replay` or `pf-ALGORITHM-N-SOURCE` (docs/design.md §9): the
+        name of the point's files in the sweep folder and of its `evaluate` runs, so what a
+        resumed sweep reuses."""
         if self.belief == "gnp":
-            return f"gnp-{self.strategy}"
+            return f"gnp-is{self.importance_samples}-replay" if self.replay else f"gnp-{self.strategy}"
         source = "replay" if self.replay else self.strategy
         return f"pf-{self.pf_algorithm}-{self.n_particles}-{source}"
 
@@ -104,8 +119,10 @@ def prepare(root, gnp: GNP, observation: ObservationModel, max_objects: int | No
 
 def latent_stats(cfg: Config, dataset_root, family: str) -> tuple[Tensor, Tensor] | None:
     """θ's (mean, std) by which the GNP's latent reads as the dynamics, for its importance
-    weights' prior box; None when it does not (no dynamics term) or no weights are asked for."""
-    if not cfg.evaluation.gnp_importance_samples or cfg.train.dynamics_weight == 0:
+    weights' prior box; None when it does not (no dynamics term) or no weights are asked for
+    (by the sweep's GNP or its front)."""
+    ev = cfg.evaluation
+    if not (ev.gnp_importance_samples or ev.front_importance_samples) or cfg.train.dynamics_weight == 0:
         return None
     if not cfg.train.dynamics_standardise:
         return torch.zeros(DYNAMICS_DIM), torch.ones(DYNAMICS_DIM)
@@ -121,15 +138,14 @@ def latent_box(box: tuple[Tensor, Tensor], stats: tuple[Tensor, Tensor]) -> tupl
 
 def run(point: Point, tests: TestSet, gnp: GNP, observation: ObservationModel, steps: set[int],
         n_steps: int, pool_size: int, seed: int, force_range: tuple[float, float],
-        replays: dict[str, list[int]] | None = None, gnp_samples: int = 32,
-        gnp_refine_steps: int = 0, gnp_importance_samples: int = 0,
-        gnp_information_gain: str = "encoder",
+        replays: dict[str, list[int]] | None = None,
+        evaluation: EvaluationConfig = EvaluationConfig(),
         latent_stats: tuple[Tensor, Tensor] | None = None,
         shard: tuple[int, int] = (0, 1)) -> tuple[pd.DataFrame, dict[str, list[int]]]:
     """Per-object, per-step records of one point, and the grasps each object acquired;
     `force_range` is the dataset's `grasps.force`, the min-force task's reward range;
-    `gnp_samples`, `gnp_refine_steps`, `gnp_importance_samples` and `gnp_information_gain`
-    configure the GNP belief (`AmortizedBelief`). `latent_stats` = (mean, std) of θ when the
+    `evaluation` configures the GNP belief (`gnp.evaluation.beliefs.gnp_belief`; a point of the
+    front overrides it, `Point.importance_samples`). `latent_stats` = (mean, std) of θ when the
     GNP's first latent dims read as the standardised dynamics: its importance weights then take
     each object's prior box there (`latent_box`), else N(0, I). `shard` = (k, n) runs only the
     objects k, k + n, k + 2n, ...: each object's seed is its place in the whole test set, so the
@@ -143,10 +159,8 @@ def run(point: Point, tests: TestSet, gnp: GNP, observation: ObservationModel, s
         object_seed = int(np.random.SeedSequence([seed, i]).generate_state(1)[0])
         if point.belief == "gnp":
             box = None if latent_stats is None else latent_box(tests.prior_boxes[i], latent_stats)
-            belief = AmortizedBelief(model, n_samples=gnp_samples, seed=object_seed,
-                                     refine_steps=gnp_refine_steps,
-                                     importance_samples=gnp_importance_samples, prior_box=box,
-                                     information_gain=gnp_information_gain)
+            front = {} if point.importance_samples is None else front_options(point.importance_samples)
+            belief = gnp_belief(evaluation, model, object_seed, box, **front)
             obj = tests.gnp[i]
         else:
             low, high = tests.prior_boxes[i]

@@ -2,8 +2,8 @@
 
 A point is a `Point`; its per-object records are saved as `points/<family>--<key>.parquet`
 (atomic), so an interrupted sweep reruns only the points that are missing. A point may run as
-object shards, merged when all are done (so a slow point keeps every worker busy). PF points that
-replay the GNP's grasps wait for the GNP IG point of the same family.
+object shards, merged when all are done (so a slow point keeps every worker busy). PF points and
+the front's GNP points that replay the GNP's grasps wait for the GNP IG point of the same family.
 """
 
 from __future__ import annotations
@@ -34,12 +34,27 @@ PARENT_FILE = "parent_run_id"
 DEMO_FILE = "fig10_demo.csv"
 
 
+def front_points(cfg: Config) -> list[Point]:
+    """The front's GNPs that replay the GNP's IG grasps (`gnp.evaluation.front`): the one-pass
+    posterior, unless the sweep's own GNP is one-pass already, then each K of
+    `front_importance_samples`; none without any K."""
+    ev = cfg.evaluation
+    if not ev.front_importance_samples:
+        return []
+    one_pass = ev.gnp_importance_samples == 0 and ev.gnp_refine_steps == 0
+    ks = ([] if one_pass else [0]) + sorted(ev.front_importance_samples)
+    return [Point("gnp", "ig", replay=True, importance_samples=k) for k in ks]
+
+
 def points(cfg: Config) -> list[Point]:
-    """GNP points for each strategy, then PF points for each algorithm, particle count and source."""
+    """GNP points for each strategy, the front's replaying GNPs, then PF points for each
+    algorithm, particle count and source."""
     ev = cfg.evaluation
     out = [Point("gnp", s) for s in ev.strategies]
-    if "replay" in ev.pf_sources and REPLAY_SOURCE not in out:
+    front = front_points(cfg)
+    if ("replay" in ev.pf_sources or front) and REPLAY_SOURCE not in out:
         out.append(REPLAY_SOURCE)
+    out += front
     for pf_algorithm in ev.pf_algorithms:
         for n in ev.particle_counts:
             for source in ev.pf_sources:
@@ -63,7 +78,8 @@ def sweep_params(cfg: Config) -> dict[str, str]:
             "max_objects": str(ev.max_objects), "pool_size": str(ev.pool_size),
             "gnp_samples": str(ev.gnp_samples), "gnp_refine_steps": str(ev.gnp_refine_steps),
             "gnp_importance_samples": str(ev.gnp_importance_samples),
-            "gnp_information_gain": ev.gnp_information_gain}
+            "gnp_information_gain": ev.gnp_information_gain,
+            "front_importance_samples": ",".join(map(str, ev.front_importance_samples))}
 
 
 def references_name(family: str) -> str:
