@@ -77,6 +77,10 @@ class ToyGNP(nn.Module):
     def point_features(self, x: Tensor, labels: Tensor) -> Tensor:
         return self.encoder(torch.cat([x, labels.unsqueeze(-1)], -1))
 
+    def outcome_features(self, x: Tensor) -> Tensor:
+        labels = torch.tensor([0.0, 1.0]).view(2, *[1] * (x.dim() - 1)).expand(2, *x.shape[:-1])
+        return self.point_features(x.expand(2, *x.shape), labels)
+
     def pool(self, features: Tensor) -> Tensor:
         return features.max(-2).values
 

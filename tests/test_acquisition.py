@@ -146,6 +146,40 @@ def test_weighted_information_gain_is_the_mutual_information_of_the_weighted_dra
         "the default measures the encoder's Gaussian posteriors"
 
 
+@pytest.mark.parametrize("n_observed", [0, 6])
+def test_unscented_information_gain_is_the_mutual_information_of_the_sigma_points(n_observed):
+    """`information_gain="unscented"`: IG is I(y; z) under q's 2d sigma points μ ± √d σᵢ eᵢ with
+    equal weights (explicit loops), deterministic and never negative."""
+    belief = gnp_belief(n_observed, seed=n_observed, information_gain="unscented")
+    candidates, _ = data(5, seed=97)
+    gains = info_gain.score(belief, candidates)
+    mu, sigma = belief.posterior()
+    d = mu.shape[0]
+    points = [mu + sign * math.sqrt(d) * sigma[i] * torch.eye(d)[i] for sign in (1, -1)
+              for i in range(d)]
+    with torch.inference_mode():
+        ps = [[float(belief.model.logits(candidates[j : j + 1], z[None]).sigmoid()) for z in points]
+              for j in range(5)]
+    w = torch.full((2 * d,), 1 / (2 * d), dtype=torch.float64)
+    expected = brute_force_mutual_information(ps, w)
+    assert torch.allclose(gains, torch.tensor(expected, dtype=torch.float64), atol=1e-6)
+    assert torch.equal(gains, info_gain.score(belief, candidates)) and float(gains.min()) > -1e-12
+
+
+def test_outcome_features_are_the_point_features_of_either_label():
+    """`Encoder.outcome_features` (information gain's hypothetical posteriors) equals
+    `point_features` with every label 0, then 1."""
+    from gnp.models.components.encoder import Encoder
+
+    torch.manual_seed(0)
+    for widths in ((16,), (16, 8)):
+        encoder = Encoder(6, widths, (8,), 5, "max_mean")
+        x = torch.randn(3, 4, 6)
+        expected = torch.stack([encoder.point_features(x, torch.full((3, 4), float(y)))
+                                for y in (0, 1)])
+        torch.testing.assert_close(encoder.outcome_features(x), expected)
+
+
 def test_weighted_information_gain_needs_the_importance_weights():
     with pytest.raises(ValueError, match="importance_samples"):
         AmortizedBelief(ToyGNP(), information_gain="weighted")

@@ -374,7 +374,7 @@ def test_posterior_objective_trains_the_encoder_alone_on_synthetic_histories(
     with pytest.raises(ValueError, match="synthetic_fraction: applies to the 'elbo' objective"):
         tiny(objective="posterior", from_observation="frozen", synthetic_fraction=0.5)
     cfg = tiny(epochs=2, from_observation="frozen", objective="posterior", histories_per_epoch=32,
-               history_grasps=12, batch_size=8)
+               history_grasps=12, history_batch_size=8)
     observation = ObservationModule.load_from_checkpoint(
         train(cfg, dataset[0], "observation", tracking_uri=uri).best_checkpoint).model
     result = train(cfg, dataset[0], "gnp", tracking_uri=uri)

@@ -11,6 +11,9 @@ A belief with importance weights and `information_gain="weighted"` measures its 
 instead: IG(a) = I(y; z | a, D) = H[Σ wₖ pₖ] − Σ wₖ H[pₖ], the same quantity by the symmetry of
 mutual information, estimated as the particle filter's BALD (`gnp.acquisition.bald`) from one
 decoder pass over the pool: the posterior it scores is then the one that predicts.
+`information_gain="unscented"` estimates the same mutual information from q's 2d sigma points
+μ ± √d σᵢ eᵢ with equal weights: deterministic, exact in q's first two moments, and one decoder
+pass over 2d latents × M candidates, the cheapest of the three.
 """
 
 from __future__ import annotations
@@ -26,8 +29,7 @@ from gnp.inference.amortized import AmortizedBelief, gaussian_entropy
 def posterior_entropies(belief: AmortizedBelief, candidates: Tensor) -> Tensor:
     """H[q(z | D ∪ (a, y))] `[2, M]` (float64) for y = 0, 1 and every candidate a `[M, Dx]`."""
     model = belief.model
-    labels = candidates.new_tensor([[0.0], [1.0]]).expand(2, candidates.shape[0])
-    features = model.point_features(candidates.expand(2, *candidates.shape), labels)
+    features = model.outcome_features(candidates)
     if belief.pooled is None:
         pooled = model.pool(features.unsqueeze(-2))
     else:
@@ -41,12 +43,17 @@ def score(
 ) -> Tensor:
     """Information gain `[M]` (float64, nats) of each candidate `[M, Dx]`; p(y | a, D) as the
     belief predicts unless `prediction` says how ("mc" with `n_samples` draws of z, or "mean").
-    The weighted estimator takes p from its own draws: `prediction` and `n_samples` do not apply."""
+    The weighted and unscented estimators take p from their own draws: `prediction` and
+    `n_samples` do not apply."""
     if not isinstance(belief, AmortizedBelief):
         raise TypeError(f"info_gain needs an AmortizedBelief, got {type(belief).__name__}")
     belief.validate(candidates, "candidate pool")
     if belief.information_gain == "weighted":
         z, w = belief.weighted_draws()
+        return mutual_information(belief.probabilities(z, candidates), w)
+    if belief.information_gain == "unscented":
+        z = belief.sigma_points()
+        w = torch.full((z.shape[0],), 1.0 / z.shape[0], dtype=torch.float64)
         return mutual_information(belief.probabilities(z, candidates), w)
     h = posterior_entropies(belief, candidates)
     p = belief.predict(candidates, method=prediction, n_samples=n_samples).to(torch.float64)

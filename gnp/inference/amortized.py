@@ -17,7 +17,7 @@ from gnp.inference.importance import effective_sample_size, importance_sample
 from gnp.inference.refine import refine
 
 PREDICT_METHODS = ("mc", "mean")
-INFORMATION_GAINS = ("encoder", "weighted")
+INFORMATION_GAINS = ("encoder", "weighted", "unscented")
 
 
 def gaussian_entropy(sigma: Tensor) -> Tensor:
@@ -39,8 +39,10 @@ class AmortizedBelief(Belief):
     belief's predictions, mean and samples are the weighted draws' (`n_samples` no longer applies
     to "mc"), while `posterior` and `entropy` stay q's. `information_gain` says which posterior
     the information gain (`gnp.acquisition.info_gain`) measures: "encoder", the encoder's Gaussian
-    q(z | D ∪ (a, y)) (the paper's Eq. 2), or "weighted", the weighted draws themselves (the
-    mutual information of the outcome and z, as for the particle filter; needs the weights).
+    q(z | D ∪ (a, y)) (the paper's Eq. 2), "weighted", the weighted draws themselves (the
+    mutual information of the outcome and z, as for the particle filter; needs the weights), or
+    "unscented", that mutual information under q's 2d sigma points (one decoder pass over 2d
+    latents and the pool, no encoder pass).
     `prior_box` = (low, high) over the first latent dims makes the prior uniform there (the
     particle filter's, for a latent that reads as the standardised dynamics); None = N(0, I).
     """
@@ -159,6 +161,14 @@ class AmortizedBelief(Belief):
             p = self.probabilities(self._draws, grasps)
             return (self._weights @ p.double()).to(p.dtype)
         return self.probabilities(self.sample(n_samples or self.n_samples), grasps).mean(0)
+
+    def sigma_points(self) -> Tensor:
+        """q's 2d sigma points `[2d, d]`, μ ± √d σᵢ eᵢ: with equal weights their mean and
+        covariance are q's exactly."""
+        mu, sigma = self._mu, self._sigma
+        d = mu.shape[-1]
+        offsets = torch.diag_embed(sigma * math.sqrt(d))
+        return torch.cat([mu + offsets, mu - offsets])
 
     def validate(self, grasps: Tensor, what: str = "grasps") -> int:
         """Number of grasps in `[n, Dx]` embeddings; ValueError on an empty or misshapen tensor."""

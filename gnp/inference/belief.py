@@ -26,6 +26,9 @@ class AmortizedModel(Protocol):
     def pool(self, features: Tensor) -> Tensor:
         """`[..., n, F]` -> `[..., S]`: the pooled state of the set."""
 
+    def outcome_features(self, x: Tensor) -> Tensor:
+        """`x [..., n, Dx]` -> `[2, ..., n, F]`: `point_features` with every label 0, then 1."""
+
     def merge(self, a: Tensor, b: Tensor) -> Tensor:
         """`[..., S]`, `[..., S]` -> `[..., S]`: the state of the union of two disjoint sets."""
 
@@ -89,10 +92,10 @@ def check_labels(labels: Tensor, n: int) -> Tensor:
     if labels.dim() != 1 or labels.shape[0] != n:
         raise ValueError(f"labels must have shape [{n}] (one per grasp), got {list(labels.shape)}")
     labels = labels.to(torch.float64)
-    bad = labels[(labels != 0) & (labels != 1)]
-    if bad.numel():
-        values = sorted({float(v) for v in bad.tolist()}, key=str)
-        raise ValueError(f"labels must be 0 or 1; got {values}")
+    values = labels.tolist()  # a Python check: a belief update is a handful of grasps
+    bad = {v for v in values if v != 0 and v != 1}
+    if bad:
+        raise ValueError(f"labels must be 0 or 1; got {sorted(bad, key=str)}")
     return labels
 
 

@@ -25,6 +25,9 @@ class GNPModel:
     def point_features(self, x: Tensor, labels: Tensor) -> Tensor:
         return self.encoder.point_features(x, labels)
 
+    def outcome_features(self, x: Tensor) -> Tensor:
+        return self.encoder.outcome_features(x)
+
     def pool(self, features: Tensor) -> Tensor:
         return self.encoder.pool(features)
 

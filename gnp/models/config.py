@@ -89,6 +89,8 @@ class TrainConfig(_Strict):
     Needs from_observation: frozen."""
     histories_per_epoch: int = Field(default=16384, ge=1)
     """Synthetic histories per epoch with objective "posterior" (fresh ones every epoch)."""
+    history_batch_size: int = Field(default=64, ge=1)
+    """Synthetic histories per batch with objective "posterior" (`batch_size` counts objects)."""
     history_grasps: int = Field(default=25, ge=1)
     """Grasps per synthetic history (capped at the fewest a training geometry has); the loss
     scores the posterior after each prefix of 1..history_grasps."""
@@ -156,7 +158,7 @@ GNP_ONLY_TRAIN_FIELDS = frozenset({"kl_weight", "kl_warmup_steps", "partial_cont
                                    "dynamics_weight", "dynamics_standardise",
                                    "synthetic_fraction", "from_observation", "kl_ramp",
                                    "rotation", "objective", "histories_per_epoch",
-                                   "history_grasps"})
+                                   "history_batch_size", "history_grasps"})
 """TrainConfig fields of the GNP's loss alone: the observation model is trained without them."""
 
 

@@ -135,8 +135,8 @@ def posterior_loss(model: GNP, grasps: Tensor, labels: Tensor, theta: Tensor) ->
 
 
 class HistoriesDataModule(GraspDataModule):
-    """Training batches of synthetic histories (`train.histories_per_epoch` a epoch, of
-    `train.history_grasps` grasps each) on the training geometries; validation as
+    """Training batches of synthetic histories (`train.histories_per_epoch` an epoch,
+    `train.history_batch_size` a batch, of `train.history_grasps` grasps each) on the training geometries; validation as
     `GraspDataModule`'s, on the real held-out grasps. `attach` embeds the grasps once, with the
     model that will be trained (its frozen embedder)."""
 
@@ -153,6 +153,6 @@ class HistoriesDataModule(GraspDataModule):
             raise RuntimeError("HistoriesDataModule: call attach(model, stats) before training")
         cfg = self.config
         return DataLoader(_Draws(len(self.geometries), cfg.histories_per_epoch),
-                          batch_size=cfg.batch_size, shuffle=True,
+                          batch_size=cfg.history_batch_size, shuffle=True,
                           generator=torch.Generator().manual_seed(self.seed),
                           collate_fn=HistoryBatch(self.geometries, cfg.history_grasps, self.seed))

@@ -27,7 +27,8 @@ LEGACY_TRAIN_VALUES = {"dynamics_standardise": False, **UNHASHED_DEFAULTS["train
 a key leaves such a field out at that value, when the field cannot change the model (no dynamics
 term) and for the observation model (which does not depend on it), so those trainings are still
 found. Fields that config hashes also leave out at their old value come from `UNHASHED_DEFAULTS`."""
-ALWAYS_KEYED = frozenset({"kl_ramp", "rotation", "objective", "histories_per_epoch", "history_grasps"})
+ALWAYS_KEYED = frozenset({"kl_ramp", "rotation", "objective", "histories_per_epoch",
+                          "history_batch_size", "history_grasps"})
 """Legacy fields that change a GNP without a dynamics term too: keyed whenever not at their
 legacy value."""
 DEFAULT_ROOT = Path("runs")

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor, nn
 
-from gnp.models.components.pointnet import mlp
+from gnp.models.components.pointnet import mlp, run_mlp
 
 MAX_ELEMENTS = 1 << 20
 """Largest hidden activation (leading × S-chunk × n × width) `logits` builds at once: 4 MiB fp32
@@ -60,4 +60,4 @@ class Decoder(nn.Module):
         matrix-vector product, which on a CPU is several times faster than `linear` with one
         output column."""
         out = self.rest[-1]
-        return self.rest[:-1](hidden) @ out.weight[0] + out.bias[0]
+        return run_mlp(self.rest, hidden, stop=-1) @ out.weight[0] + out.bias[0]

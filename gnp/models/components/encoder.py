@@ -22,7 +22,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from gnp.models.components.pointnet import mlp
+from gnp.models.components.pointnet import mlp, run_mlp
 from gnp.models.config import Pool
 
 SIGMA_MIN = 1e-4
@@ -65,11 +65,22 @@ class Encoder(nn.Module):
     def point_features(self, grasp_emb: Tensor, labels: Tensor) -> Tensor:
         """`[..., n, Eg]`, labels `[..., n]` in {0, 1} -> `[..., n, F]`."""
         y = labels.to(grasp_emb.dtype).unsqueeze(-1)
-        return self.point_mlp(torch.cat([grasp_emb, y], dim=-1))
+        return run_mlp(self.point_mlp, torch.cat([grasp_emb, y], dim=-1))
+
+    def outcome_features(self, grasp_emb: Tensor) -> Tensor:
+        """Features of each grasp with label 0 and with label 1, `[..., n, Eg] -> [2, ..., n, F]`
+        (what information gain's hypothetical posteriors need): the first layer's grasp part is
+        computed once and the label's column added for y = 1."""
+        first = self.point_mlp[0]
+        h0 = F.linear(grasp_emb, first.weight[:, :-1], first.bias)
+        h = torch.stack([h0, h0 + first.weight[:, -1]])
+        return run_mlp(self.point_mlp, h, start=1)
 
     def pool(self, features: Tensor, mask: Tensor | None = None) -> Tensor:
         """State of the set, `[..., n, F] -> [..., S]` (S = F for "max", F + 1 for "mean",
         2F + 1 for "max_mean"); masked-out grasps are left out."""
+        if mask is None and features.shape[-2] == 1:  # one grasp: its own state, no reduction
+            return self._singletons(features.squeeze(-2))
         keep = None if mask is None else mask.bool().unsqueeze(-1)
         parts = []
         if self._max:
@@ -114,14 +125,20 @@ class Encoder(nn.Module):
             f = self.feature_dim
             count = pooled[..., -1:]
             empty = count == 0
-            maxed = [pooled[..., :f].masked_fill(empty, 0.0)] if self._max else []
-            mean = pooled[..., -1 - f:-1] / count.clamp(min=1.0)
+            any_empty = bool(empty.any())
+            maxed = pooled[..., :f]
+            maxed = [maxed.masked_fill(empty, 0.0) if any_empty else maxed] if self._max else []
+            mean = pooled[..., -1 - f:-1] / (count.clamp(min=1.0) if any_empty else count)
             x = torch.cat([*maxed, mean, torch.log1p(count)], dim=-1)
         else:
             empty = torch.isneginf(pooled[..., :1])
-            x = pooled.masked_fill(empty, 0.0)
-        mu, raw = self.head_mlp(x).chunk(2, dim=-1)
-        return mu.masked_fill(empty, 0.0), (SIGMA_MIN + F.softplus(raw)).masked_fill(empty, 1.0)
+            any_empty = bool(empty.any())
+            x = pooled.masked_fill(empty, 0.0) if any_empty else pooled
+        mu, raw = run_mlp(self.head_mlp, x).chunk(2, dim=-1)
+        sigma = SIGMA_MIN + F.softplus(raw)
+        if not any_empty:  # a belief's history: no masks to apply
+            return mu, sigma
+        return mu.masked_fill(empty, 0.0), sigma.masked_fill(empty, 1.0)
 
     def posterior(
         self, grasp_emb: Tensor, labels: Tensor, mask: Tensor | None = None

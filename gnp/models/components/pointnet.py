@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 
 
@@ -20,6 +22,16 @@ def mlp(in_dim: int, hidden: Sequence[int], out_dim: int) -> nn.Sequential:
         d = w
     layers.append(nn.Linear(d, out_dim))
     return nn.Sequential(*layers)
+
+
+def run_mlp(layers: nn.Sequential, x: Tensor, start: int = 0, stop: int | None = None) -> Tensor:
+    """`layers[start:stop](x)` for an `mlp`, as functional calls: the same result without a
+    module call per layer, which dominates the cost of the few-row inputs that a belief update
+    or an information-gain choice passes."""
+    for i in range(len(layers))[start:stop]:
+        layer = layers[i]
+        x = F.linear(x, layer.weight, layer.bias) if isinstance(layer, nn.Linear) else torch.relu(x)
+    return x
 
 
 class PointNet(nn.Module):
