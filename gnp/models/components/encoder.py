@@ -125,20 +125,14 @@ class Encoder(nn.Module):
             f = self.feature_dim
             count = pooled[..., -1:]
             empty = count == 0
-            any_empty = bool(empty.any())
-            maxed = pooled[..., :f]
-            maxed = [maxed.masked_fill(empty, 0.0) if any_empty else maxed] if self._max else []
-            mean = pooled[..., -1 - f:-1] / (count.clamp(min=1.0) if any_empty else count)
+            maxed = [pooled[..., :f].masked_fill(empty, 0.0)] if self._max else []
+            mean = pooled[..., -1 - f:-1] / count.clamp(min=1.0)
             x = torch.cat([*maxed, mean, torch.log1p(count)], dim=-1)
         else:
             empty = torch.isneginf(pooled[..., :1])
-            any_empty = bool(empty.any())
-            x = pooled.masked_fill(empty, 0.0) if any_empty else pooled
+            x = pooled.masked_fill(empty, 0.0)
         mu, raw = run_mlp(self.head_mlp, x).chunk(2, dim=-1)
-        sigma = SIGMA_MIN + F.softplus(raw)
-        if not any_empty:  # a belief's history: no masks to apply
-            return mu, sigma
-        return mu.masked_fill(empty, 0.0), sigma.masked_fill(empty, 1.0)
+        return mu.masked_fill(empty, 0.0), (SIGMA_MIN + F.softplus(raw)).masked_fill(empty, 1.0)
 
     def posterior(
         self, grasp_emb: Tensor, labels: Tensor, mask: Tensor | None = None
