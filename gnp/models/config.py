@@ -42,6 +42,11 @@ class ModelConfig(_Strict):
     """Hidden layers of the decoder; the first one is split into grasp and latent parts."""
 
 
+GNP_ONLY_MODEL_FIELDS = frozenset({"latent_dim", "encoder_widths", "encoder_head_widths",
+                                   "encoder_pool"})
+"""ModelConfig fields of the GNP's latent and encoder: the observation model has neither."""
+
+
 class KLRamp(_Strict):
     """The authors' KL schedule: weight `start` up to epoch `after`, then `per_epoch` more each
     epoch, capped at `TrainConfig.kl_weight` (their values: 0.01, 10, 0.1; 1 from epoch 20)."""

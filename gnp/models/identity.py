@@ -14,7 +14,8 @@ from pathlib import Path
 from typing import Literal
 
 from gnp.config import UNHASHED_DEFAULTS, Config
-from gnp.models.config import GNP_ONLY_TRAIN_FIELDS, RUNTIME_TRAIN_FIELDS, TrainConfig
+from gnp.models.config import (GNP_ONLY_MODEL_FIELDS, GNP_ONLY_TRAIN_FIELDS, RUNTIME_TRAIN_FIELDS,
+                               ModelConfig, TrainConfig)
 
 Kind = Literal["gnp", "observation"]
 KINDS: tuple[Kind, ...] = ("observation", "gnp")
@@ -61,9 +62,14 @@ def key_train_fields(train: Mapping[str, object], kind: Kind) -> dict[str, objec
 def key_model_fields(model: Mapping[str, object], kind: Kind) -> dict[str, object]:
     """The model fields (as dumped to JSON) that a training's key holds: all but those added
     later (`UNHASHED_DEFAULTS`) at the value that earlier models had (missing = that value); the
-    observation model, which has no encoder, leaves those out whatever their value."""
+    observation model, which has no encoder, leaves those out whatever their value and counts
+    its other GNP-only fields (`GNP_ONLY_MODEL_FIELDS`) at their defaults, so that GNPs of other
+    encoders share one observation model."""
     legacy = UNHASHED_DEFAULTS["model"]
     fields = {**legacy, **model}
+    if kind != "gnp":
+        defaults = ModelConfig().model_dump(mode="json")
+        fields |= {f: defaults[f] for f in GNP_ONLY_MODEL_FIELDS if f not in legacy}
     return {f: v for f, v in fields.items()
             if f not in legacy or (kind == "gnp" and v != legacy[f])}
 
