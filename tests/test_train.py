@@ -349,6 +349,13 @@ def test_encoder_pool_keys_the_gnp_alone_and_old_checkpoints_read_as_max(tmp_pat
     assert base.hash() != mean.hash()
     assert train_key(base, "d") != train_key(mean, "d")
     assert train_key(base, "d", "observation") == train_key(mean, "d", "observation")
+    wider = base.model_copy(update={"model": base.model.model_copy(update={
+        "encoder_widths": (64, 64), "encoder_head_widths": (128, 128), "latent_dim": 7})})
+    assert train_key(base, "d") != train_key(wider, "d")
+    assert train_key(base, "d", "observation") == train_key(wider, "d", "observation"), \
+        "the observation model has no encoder: GNPs of other encoders share it"
+    decoder = base.model_copy(update={"model": base.model.model_copy(update={"decoder_widths": (32,)})})
+    assert train_key(base, "d", "observation") != train_key(decoder, "d", "observation")
     stats = ([0.0] * DYNAMICS_DIM, [1.0] * DYNAMICS_DIM)
     old = GNPModule(ModelConfig(), TrainConfig(), stats)
     hparams = {**old.hparams, "model_config": dict(old.hparams["model_config"])}
