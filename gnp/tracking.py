@@ -50,18 +50,28 @@ def _prepare_sqlite(uri: str) -> None:
     _READY.add(str(path))
 
 
+EXPERIMENT_KIND = "mlflow.experimentKind"
+MODEL_TRAINING = "custom_model_development"
+"""MLflow 3's experiment-kind tag and the value that opens an experiment on its runs table
+(without it the UI opens gnp's experiments on its GenAI pages)."""
+
+
 def experiment_id(client: mlflow.MlflowClient, name: str) -> str:
     """The id of experiment `name`, created if missing, also when another process creates it
-    at the same moment (MLflow's `set_experiment` then leaves the previous one active)."""
+    at the same moment (MLflow's `set_experiment` then leaves the previous one active).
+    The experiment is tagged as model training (`EXPERIMENT_KIND`), an existing one too unless
+    its kind is set already."""
     found = client.get_experiment_by_name(name)
-    if found is not None:
-        return found.experiment_id
-    try:
-        return client.create_experiment(name)
-    except MlflowException as e:
-        if e.error_code != "RESOURCE_ALREADY_EXISTS":
-            raise
-    return client.get_experiment_by_name(name).experiment_id
+    if found is None:
+        try:
+            return client.create_experiment(name, tags={EXPERIMENT_KIND: MODEL_TRAINING})
+        except MlflowException as e:
+            if e.error_code != "RESOURCE_ALREADY_EXISTS":
+                raise
+        found = client.get_experiment_by_name(name)
+    if EXPERIMENT_KIND not in found.tags:
+        client.set_experiment_tag(found.experiment_id, EXPERIMENT_KIND, MODEL_TRAINING)
+    return found.experiment_id
 
 
 class TrackingError(ConfigError):

@@ -163,3 +163,21 @@ def test_gnp_evaluate_finds_the_pipelines_trainings(tiny_pipeline, tmp_path, mon
     assert after[0] == before[0]
     # GNP random + IG, two planners each
     assert after[1] - before[1] == Counter({"sweep": 1, "evaluate": 2 * 2})
+
+
+def test_experiment_opens_on_runs_and_versions_name_their_runs(pipeline_run):
+    """The experiment is tagged as model training (MLflow's UI then opens it on its runs table,
+    not its GenAI pages); each registered version's description links its training run and the
+    sweep that evaluated it."""
+    client = mlflow.MlflowClient()
+    experiment = client.get_experiment_by_name("tiny-pipeline")
+    assert experiment.tags["mlflow.experimentKind"] == "custom_model_development"
+    sweep = runs("sweep")[0]
+    for name in ("gnp-boxes-gnp", "gnp-boxes-observation"):
+        (version,) = client.search_model_versions(f"name = '{name}'")
+        trained = client.get_run(version.run_id)
+        assert trained.data.tags["gnp.stage"] == "train"
+        assert (f"[{trained.info.run_name}](#/experiments/{experiment.experiment_id}/runs/{version.run_id}"
+                in version.description)
+        assert f"[sweep-{sweep.data.tags['gnp.sweep_id']}](#/experiments/{experiment.experiment_id}/runs/" \
+               f"{sweep.info.run_id})" in version.description

@@ -37,27 +37,36 @@ def parent_run(cfg: Config, sweep_root: Path, sid: str, dataset_root: Path,
     """The sweep's parent run: found by its `gnp.sweep_id`, else created with the config's
     params, the models it evaluates (tags `gnp.models.FAMILY` and model inputs) and the dataset
     input. Found-or-created under a lock in the sweep folder, so that two sweeps started
-    together with the same ID make one parent run."""
+    together with the same ID make one parent run. The evaluated versions' descriptions name
+    it (`registry.note_sweep`)."""
+    from gnp.models import registry
+
     client = mlflow.MlflowClient(tracking.tracking_uri(tracking_uri))
     experiment_id = tracking.experiment_id(client, cfg.name)
     Path(sweep_root).mkdir(parents=True, exist_ok=True)
     with FileLock(Path(sweep_root) / ".parent.lock"):
         found = client.search_runs([experiment_id], f"tags.`gnp.sweep_id` = '{sid}' and "
                                    "tags.`gnp.stage` = 'sweep'", order_by=["attributes.start_time ASC"])
-        if found:
-            return found[0].info.run_id
-        tags = {"gnp.stage": "sweep", "gnp.sweep_id": sid, MLFLOW_RUN_NAME: f"sweep-{sid}",
-                **tracking.lineage_tags(cfg)}
-        tags |= {f"gnp.models.{fam}": m.label for fam, m in models.items()}
-        run = client.create_run(experiment_id, tags=tags)
-        run_id = run.info.run_id
-        client.log_batch(run_id, params=[Param(k, v) for k, v in sweep_params(cfg).items()])
-        tracking.log_dataset(client, run_id, dataset_root, "evaluation")
-        tracking.log_models(client, run_id, [i for m in models.values()
-                                             for i in (m.gnp_model_id, m.observation_model_id)])
-        with open_atomic(Path(sweep_root) / PARENT_FILE) as f:
-            f.write(run_id)
-        return run_id
+        run_id = found[0].info.run_id if found else _create_parent(
+            client, experiment_id, cfg, sweep_root, sid, dataset_root, models)
+    registry.note_sweep(models, experiment_id, run_id, sid, tracking_uri)
+    return run_id
+
+
+def _create_parent(client: mlflow.MlflowClient, experiment_id: str, cfg: Config, sweep_root: Path,
+                   sid: str, dataset_root: Path, models: dict[str, FamilyModels]) -> str:
+    tags = {"gnp.stage": "sweep", "gnp.sweep_id": sid, MLFLOW_RUN_NAME: f"sweep-{sid}",
+            **tracking.lineage_tags(cfg)}
+    tags |= {f"gnp.models.{fam}": m.label for fam, m in models.items()}
+    run = client.create_run(experiment_id, tags=tags)
+    run_id = run.info.run_id
+    client.log_batch(run_id, params=[Param(k, v) for k, v in sweep_params(cfg).items()])
+    tracking.log_dataset(client, run_id, dataset_root, "evaluation")
+    tracking.log_models(client, run_id, [i for m in models.values()
+                                         for i in (m.gnp_model_id, m.observation_model_id)])
+    with open_atomic(Path(sweep_root) / PARENT_FILE) as f:
+        f.write(run_id)
+    return run_id
 
 
 def log_in_batches(client: mlflow.MlflowClient, run_id: str, metrics: list[Metric],

@@ -96,11 +96,23 @@ def find_version(client: mlflow.MlflowClient, name: str, run_id: str) -> ModelVe
     return max(versions, key=lambda v: int(v.version)) if versions else None
 
 
+def run_link(experiment_id: str, run_id: str, name: str, tab: str = "") -> str:
+    """A Markdown link to a run's page in `mlflow ui` (relative: it opens in the same UI)."""
+    return f"[{name}](#/experiments/{experiment_id}/runs/{run_id}{'/' + tab if tab else ''})"
+
+
 def tag_version(client: mlflow.MlflowClient, mv: ModelVersion, tags: dict[str, str],
                 config_name: str) -> None:
-    """Tag a new version and point `@NAME-latest` (and `@champion`, if unset) at it."""
+    """Tag a new version, name its training run in its description (the UI's model-version
+    page links it) and point `@NAME-latest` (and `@champion`, if unset) at it."""
     for key, value in tags.items():
         client.set_model_version_tag(mv.name, mv.version, key, value)
+    if mv.run_id:
+        run = client.get_run(mv.run_id)
+        link = run_link(run.info.experiment_id, mv.run_id, run.info.run_name or mv.run_id, "model-metrics")
+        client.update_model_version(mv.name, mv.version, description=(
+            f"Trained by run {link} of config `{config_name}` (its per-epoch losses and "
+            "evaluation metrics)."))
     client.set_registered_model_alias(mv.name, latest_alias(config_name), mv.version)
     if CHAMPION not in client.get_registered_model(mv.name).aliases:
         client.set_registered_model_alias(mv.name, CHAMPION, mv.version)
@@ -127,6 +139,25 @@ class FamilyModels:
     @property
     def label(self) -> str:
         return f"{self.gnp.removeprefix('models:/')},{self.observation.removeprefix('models:/')}"
+
+
+def note_sweep(models: dict[str, FamilyModels], experiment_id: str, run_id: str, sweep_id: str,
+               tracking_uri: str | None = None) -> None:
+    """Add the sweep that evaluates each family's pair to both versions' descriptions (once per
+    sweep: a resumed sweep adds nothing; a version this registry does not hold is left out)."""
+    uri = tracking.tracking_uri(tracking_uri)
+    client = mlflow.MlflowClient(uri, registry_store(uri))
+    line = f"Evaluated by sweep {run_link(experiment_id, run_id, f'sweep-{sweep_id}')}."
+    for fm in models.values():
+        for version in (fm.gnp, fm.observation):
+            try:
+                mv = get_version(client, version)
+            except ConfigError:
+                continue
+            text = mv.description or ""
+            if run_id not in text:
+                client.update_model_version(mv.name, mv.version,
+                                            description=f"{text}\n\n{line}" if text else line)
 
 
 def _digest(client: mlflow.MlflowClient, mv: ModelVersion, uri: str) -> str:
