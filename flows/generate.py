@@ -1,8 +1,10 @@
 """Flow: generate a dataset — check inputs, label chunks on a process pool, consolidate, track.
 
 Chunks run as Prefect tasks on the config's task runner (`gnp.runtime.task_runner`: a process
-pool or a Dask cluster; PyBullet holds the GIL), each retried on failure. A chunk that is already on disk and intact is reused, so a rerun of a killed run
-resumes where it stopped and a rerun of a finished one does no simulation at all.
+pool or a Dask cluster; PyBullet holds the GIL), each retried on failure. A chunk that is
+already on disk and intact is reused through Prefect's cache (`gnp.caching`: a Cached task
+run), so a rerun of a killed run resumes where it stopped; a finished dataset (its manifest's
+checksums) is returned as a whole, without a task per chunk.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from pathlib import Path
 from prefect import flow, get_run_logger, task
 from prefect.futures import as_completed
 
+from gnp.caching import cached, record_path, was_cached
 from gnp.config import Config
 from gnp.data import generate as gen
 from gnp.data import store
@@ -20,13 +23,49 @@ from gnp.data.objects import ObjectSpec
 from gnp.runtime import task_runner
 
 
-@task(retries=2, retry_delay_seconds=1, name="label-chunk",
-      task_run_name="chunk-{index:05d}")
+def _chunk_record(cfg: Config, root: Path, index: int, **_: object) -> Path:
+    return record_path(root, f"chunk-{index:05d}", gen.dataset_hash(cfg), index)
+
+
+def _chunk_intact(cfg: Config, root: Path, index: int, **_: object) -> bool:
+    done = store.read_done(root, index)  # its files' checksums
+    return done is not None and done.get("dataset_hash") == gen.dataset_hash(cfg)
+
+
+@task(retries=2, retry_delay_seconds=1, name="label-chunk", task_run_name="chunk-{index:05d}",
+      **cached(_chunk_record, _chunk_intact))
 def label_chunk_task(cfg: Config, root: Path, index: int, chunk: tuple[ObjectSpec, ...]) -> dict:
     return gen.run_chunk(cfg, root, index, chunk)
 
 
-@task(name="track-dataset", task_run_name="track-{manifest[dataset_hash]}")
+def _dataset_run_record(cfg: Config, root: Path, manifest: dict, tracking_uri: str | None,
+                        **_: object) -> Path:
+    from gnp import tracking
+
+    return record_path(root, "dataset-run", manifest["dataset_hash"], tracking.tracking_uri(tracking_uri))
+
+
+def _dataset_run_intact(cfg: Config, root: Path, manifest: dict, tracking_uri: str | None,
+                        **_: object) -> bool:
+    return _finished_dataset_run(cfg, manifest, tracking_uri) is not None
+
+
+def _finished_dataset_run(cfg: Config, manifest: dict, tracking_uri: str | None) -> str | None:
+    """The id of this experiment's finished `dataset` run of the manifest's hash, if any."""
+    import mlflow
+
+    from gnp import tracking
+
+    client = mlflow.MlflowClient(tracking.tracking_uri(tracking_uri))
+    experiment = tracking.experiment_id(client, cfg.name)
+    found = client.search_runs([experiment], "tags.`gnp.stage` = 'dataset' and "
+                               f"tags.`gnp.dataset_hash` = '{manifest['dataset_hash']}' and "
+                               "attributes.status = 'FINISHED'", max_results=1)
+    return found[0].info.run_id if found else None
+
+
+@task(name="track-dataset", task_run_name="track-{manifest[dataset_hash]}",
+      **cached(_dataset_run_record, _dataset_run_intact))
 def track_dataset(cfg: Config, root: Path, manifest: dict, tracking_uri: str | None) -> str:
     """Log the dataset as an MLflow run (stage `dataset`) unless this experiment has one for its
     hash already; returns the run id.
@@ -39,13 +78,8 @@ def track_dataset(cfg: Config, root: Path, manifest: dict, tracking_uri: str | N
     from gnp import tracking
 
     uri = tracking.tracking_uri(tracking_uri)
-    client = mlflow.MlflowClient(uri)
-    experiment = tracking.experiment_id(client, cfg.name)
-    found = client.search_runs([experiment], "tags.`gnp.stage` = 'dataset' and "
-                               f"tags.`gnp.dataset_hash` = '{manifest['dataset_hash']}' and "
-                               "attributes.status = 'FINISHED'", max_results=1)
-    if found:
-        return found[0].info.run_id
+    if (found := _finished_dataset_run(cfg, manifest, uri)) is not None:
+        return found
     with tracking.start_run(cfg, "dataset", f"dataset-{manifest['dataset_hash']}", uri,
                    tags={"gnp.dataset_hash": manifest["dataset_hash"],
                          "gnp.dataset_path": str(root.resolve())}) as run:
@@ -80,7 +114,7 @@ def generate_flow(cfg: Config, out: Path | None = None, tracking_uri: str | None
         summaries: dict[int, dict] = {}
         done_objects = 0
         for fut in as_completed(list(futures)):
-            s = fut.result()
+            s = fut.result() | ({"reused": True} if was_cached(fut) else {})
             summaries[futures[fut]] = s
             done_objects += s["objects"] + len(s["rejected"])
             rate = "reused" if s["reused"] else f"{s['labels'] / max(s['wall_s'], 1e-9):.1f} labels/s"

@@ -9,11 +9,13 @@ checked first, so that an unreachable one fails before any simulation.
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Any
 
 import mlflow
 from prefect import flow
 
 from flows.generate import generate_flow
+from flows.serve import resolve_config
 from flows.sweep import sweep_flow
 from flows.train import train_flow
 from gnp.config import Config
@@ -55,8 +57,13 @@ def _bundle_digest(by_kind: dict[str, TrainResult]) -> str | None:
 
 
 @flow(name="pipeline")
-def pipeline_flow(cfg: Config, tracking_uri: str | None = None, workers: int | None = None) -> dict:
-    """Run every stage of `cfg`; returns where the dataset, models and sweep results are."""
+def pipeline_flow(config: str | dict[str, Any] = "configs/smoke.yaml",
+                  overrides: dict[str, Any] | None = None, tracking_uri: str | None = None,
+                  workers: int | None = None) -> dict:
+    """Run every stage of a config (a YAML path, relative to the folder the flow runs in, or
+    the config's mapping) with `overrides` (`flows.serve.resolve_config`); returns where the
+    dataset, models and sweep results are. The `pipeline/gnp` deployment of `gnp serve`."""
+    cfg = resolve_config(config, overrides)
     uri = check_reachable(tracking_uri)  # an unreachable store fails here, before any simulation
     dataset = generate_flow.with_options(task_runner=task_runner(cfg.runner, workers))(
         cfg, None, tracking_uri)
@@ -72,4 +79,5 @@ def pipeline_flow(cfg: Config, tracking_uri: str | None = None, workers: int | N
 
 
 def pipeline(cfg: Config, tracking_uri: str | None = None, workers: int | None = None) -> dict:
-    return pipeline_flow(cfg, tracking_uri, workers)
+    """Run the pipeline flow on `cfg` (passed as its mapping, which the flow run shows)."""
+    return pipeline_flow(cfg.model_dump(mode="json"), None, tracking_uri, workers)

@@ -29,6 +29,7 @@ from prefect import flow, get_run_logger, task
 from prefect.cache_policies import NO_CACHE
 from prefect.futures import wait
 
+from flows import sweep_cache
 from gnp import tracking
 from gnp.atomic import open_atomic
 from gnp.bench.inference import run_on_sweep
@@ -58,7 +59,7 @@ from gnp.runtime import task_runner
 
 
 @task(name="evaluate-point", task_run_name="{family}-{point.key}-{shard[0]}of{shard[1]}", retries=1,
-      cache_policy=NO_CACHE)
+      **sweep_cache.POINT)
 def evaluate_point(cfg: Config, dataset_root: Path, sweep_root: Path, family: str, point: runner.Point,
                    models: FamilyModels, tracking_uri: str | None = None, shard: Shard = WHOLE) -> str:
     """Evaluate one point (or one object shard of it) on the family's test objects and save its
@@ -80,14 +81,14 @@ def evaluate_point(cfg: Config, dataset_root: Path, sweep_root: Path, family: st
     return point.key
 
 
-@task(name="merge-point", task_run_name="{family}-{point.key}-merge", cache_policy=NO_CACHE)
+@task(name="merge-point", task_run_name="{family}-{point.key}-merge", **sweep_cache.MERGE)
 def merge_point(sweep_root: Path, family: str, point: runner.Point, n: int) -> str:
     """Join a point's `n` finished object shards into the point (`SweepStore.merge`)."""
     SweepStore(sweep_root).merge(family, point, n)
     return point.key
 
 
-@task(name="reference-ap", task_run_name="{family}-references", cache_policy=NO_CACHE)
+@task(name="reference-ap", task_run_name="{family}-references", **sweep_cache.REFERENCES)
 def reference_levels(cfg: Config, dataset_root: Path, sweep_root: Path, family: str,
                      models: FamilyModels, tracking_uri: str | None = None) -> pd.DataFrame:
     """The family's per-object reference APs (`gnp.evaluation.reference`), kept in the sweep
@@ -104,7 +105,7 @@ def reference_levels(cfg: Config, dataset_root: Path, sweep_root: Path, family: 
     return table
 
 
-@task(name="fig10-demo", cache_policy=NO_CACHE)
+@task(name="fig10-demo", **sweep_cache.DEMO)
 def demo_table(cfg: Config, sweep_root: Path, models: FamilyModels,
                tracking_uri: str | None = None) -> pd.DataFrame:
     """The Fig. 10 table (`gnp.evaluation.demo`) of the Boxes GNP, simulated once per sweep and
@@ -118,7 +119,7 @@ def demo_table(cfg: Config, sweep_root: Path, models: FamilyModels,
     return table
 
 
-@task(name="bench-front", cache_policy=NO_CACHE)
+@task(name="bench-front", **sweep_cache.BENCH)
 def bench_front(cfg: Config, dataset_root: Path, sweep_root: Path, models: dict[str, FamilyModels],
                 tracking_uri: str | None = None) -> dict[str, dict]:
     """CPU time of each belief of the front, per family (`gnp.bench.inference.run_on_sweep`, one
@@ -136,7 +137,7 @@ def bench_front(cfg: Config, dataset_root: Path, sweep_root: Path, models: dict[
     return result
 
 
-parent_run = task(name="sweep-run", cache_policy=NO_CACHE)(mlflow_runs.parent_run)
+parent_run = task(name="sweep-run", **sweep_cache.PARENT)(mlflow_runs.parent_run)
 log_points = task(name="log-points", cache_policy=NO_CACHE)(mlflow_runs.log_points)
 figures_and_tables = task(name="sweep-figures", cache_policy=NO_CACHE)(mlflow_runs.figures_and_tables)
 

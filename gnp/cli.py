@@ -1,4 +1,4 @@
-"""The `gnp` command line: generate, train, evaluate, sweep, pipeline, report, bench."""
+"""The `gnp` command line: generate, train, evaluate, sweep, pipeline, serve, report, bench."""
 
 from __future__ import annotations
 
@@ -44,20 +44,18 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _generate(args: argparse.Namespace) -> int:
-    from flows.generate import generate
-
     from gnp.tracking import check_reachable
 
     cfg = load_config(args.config)
     check_reachable(args.tracking_uri)
-    with prefect_server():
+    with prefect_server():  # before Prefect is imported (with the flows)
+        from flows.generate import generate
+
         generate(cfg, out=args.out, workers=args.workers, tracking_uri=args.tracking_uri)
     return 0
 
 
 def _train(args: argparse.Namespace) -> int:
-    from flows.generate import generate
-    from flows.train import train
     from gnp.models.datamodule import check_compatible
     from gnp.models.training import summary
     from gnp.tracking import check_reachable
@@ -67,6 +65,9 @@ def _train(args: argparse.Namespace) -> int:
         check_compatible(cfg, args.dataset)  # fail at once, before a Prefect server starts
     check_reachable(args.tracking_uri)
     with prefect_server():
+        from flows.generate import generate
+        from flows.train import train
+
         root = args.dataset or generate(cfg, tracking_uri=args.tracking_uri)
         results = train(cfg, root, tracking_uri=args.tracking_uri)
     print(summary(results))
@@ -76,10 +77,6 @@ def _train(args: argparse.Namespace) -> int:
 def _sweep(args: argparse.Namespace) -> int:
     """`gnp sweep` and `gnp evaluate` (the GNP points only): the dataset reused or made; the
     models given by registry URI (`--model`), else trained or reused for the config."""
-    from flows.generate import generate
-    from flows.pipeline import registered
-    from flows.sweep import sweep
-    from flows.train import train
     from gnp.models import registry
     from gnp.tracking import check_reachable
 
@@ -91,6 +88,11 @@ def _sweep(args: argparse.Namespace) -> int:
     uri = check_reachable(args.tracking_uri)
     given = [registry.resolve(u, uri) for u in args.model or ()]  # fail before any work
     with prefect_server():
+        from flows.generate import generate
+        from flows.pipeline import registered
+        from flows.sweep import sweep
+        from flows.train import train
+
         root = args.dataset or generate(cfg, tracking_uri=uri)
         models = {m.family: m for m in given} or registered(train(cfg, root, tracking_uri=uri))
         result = sweep(swept, root, models, tracking_uri=uri)
@@ -104,13 +106,13 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _pipeline(args: argparse.Namespace) -> int:
-    from flows.pipeline import pipeline
-
     from gnp.tracking import check_reachable
 
     cfg = load_config(args.config)
     uri = check_reachable(args.tracking_uri)  # before the Prefect server and any simulation
     with prefect_server():
+        from flows.pipeline import pipeline
+
         report = pipeline(cfg, tracking_uri=uri, workers=args.workers)
     print(f"\ngnp pipeline {cfg.name}: done")
     print(f"  dataset  {report['dataset']}")
@@ -123,6 +125,30 @@ def _pipeline(args: argparse.Namespace) -> int:
     print(f"  report   .venv/bin/gnp report {report['experiment']}   (one HTML page)")
     print(f"  MLflow   .venv/bin/mlflow ui --backend-store-uri {report['tracking_uri']}   "
           "(then http://127.0.0.1:5000)")
+    return 0
+
+
+def _serve(args: argparse.Namespace) -> int:
+    """`gnp serve`: the deployments of `flows.serve` on the server of `PREFECT_API_URL`."""
+    import os
+    import urllib.error
+    import urllib.request
+
+    from gnp.tracking import check_reachable
+
+    api = os.environ.get("PREFECT_API_URL")
+    if not api:
+        raise ConfigError("gnp serve: set PREFECT_API_URL to a running Prefect server's API "
+                          "(`prefect server start`, then export PREFECT_API_URL=http://127.0.0.1:4200/api)")
+    try:
+        with urllib.request.urlopen(f"{api.rstrip('/')}/health", timeout=10) as r:
+            r.read()
+    except (urllib.error.URLError, OSError) as e:
+        raise ConfigError(f"gnp serve: no Prefect server answers at {api} ({e})") from None
+    uri = check_reachable(args.tracking_uri)
+    from flows.serve import serve
+
+    serve(tracking_uri=uri, workers=args.workers, limit=args.limit)
     return 0
 
 
@@ -199,6 +225,12 @@ def build_parser() -> argparse.ArgumentParser:
     pipe.add_argument("--workers", type=int, default=None, help="processes (default: the config's)")
     pipe.add_argument("--tracking-uri", default=None, help="MLflow store (default sqlite:///mlflow.db)")
     pipe.set_defaults(func=_pipeline)
+
+    serve = sub.add_parser("serve", help="serve the pipeline and sweep deployments on a Prefect server")
+    serve.add_argument("--workers", type=int, default=None, help="processes (default: each config's)")
+    serve.add_argument("--tracking-uri", default=None, help="MLflow store (default sqlite:///mlflow.db)")
+    serve.add_argument("--limit", type=int, default=1, help="flow runs at once (default 1)")
+    serve.set_defaults(func=_serve)
 
     report = sub.add_parser("report", help="one self-contained HTML page of an experiment's results")
     report.add_argument("experiment", help="MLflow experiment (the config's name, e.g. smoke)")

@@ -1,10 +1,10 @@
-"""Process-wide defaults for Prefect and MLflow, set before either is imported, and the task
-runner a config asks for.
+"""Process-wide defaults for Prefect and MLflow, set before either is imported, the temporary
+Prefect server of one command and the task runner a config asks for.
 
-Prefect starts a temporary local server on first use and needs a writable home; MLflow's
-telemetry is off. Values already in the environment win. The task runner stays in this module:
-its class is pickled with every flow run under this module's name
-(`gnp.runtime.RestartingProcessPoolTaskRunner`), which workers started by older runs import.
+Prefect needs a writable home; MLflow's telemetry is off. Values already in the environment
+win. The task runner stays in this module: its class is pickled with every flow run under
+this module's name (`gnp.runtime.RestartingProcessPoolTaskRunner`), which workers started by
+older runs import.
 """
 
 from __future__ import annotations
@@ -92,45 +92,84 @@ def quiet_pybullet() -> None:
 
 @contextmanager
 def prefect_server() -> Iterator[str | None]:
-    """Prefect's temporary local server, shared with worker processes.
+    """A temporary Prefect server for one command, shared with worker processes.
 
     Without `PREFECT_API_URL`, every process would start a temporary server of its own (one
-    per task-runner worker); starting one here and exporting its URL lets workers report to it.
-    Yields the API URL, or None when `PREFECT_API_URL` already names a server.
+    per task-runner worker). This starts Prefect's public `prefect server start` (its UI and
+    services; the task-run recorder among them records the tasks) on a free port of
+    127.0.0.1, waits for its health check and exports its URL before Prefect is imported
+    (Prefect reads its settings once, at import), so that this process and its workers report
+    to it; the flows log each run's page there. Its runs stay in `PREFECT_HOME`'s database,
+    where a later `prefect server start` shows them. Yields the API URL, or None when
+    `PREFECT_API_URL` already names a server.
     """
+    import subprocess
+    import sys
+
     if os.environ.get("PREFECT_API_URL"):
         yield None
         return
-    from prefect.server.api.server import SubprocessASGIServer
-    from prefect.settings import PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS
+    if "prefect" in sys.modules:  # its settings, read at import, would miss the server
+        raise RuntimeError("prefect_server() must start before Prefect is imported (or set "
+                           "PREFECT_API_URL to a running server's API)")
 
-    server = SubprocessASGIServer()
-    with _quiet("prefect"):  # its "Starting temporary server" and docs-link lines
-        server.start(timeout=PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS.value())
-    os.environ["PREFECT_API_URL"] = server.api_url
+    home = Path(os.environ.get("PREFECT_HOME", Path.home() / ".prefect"))
+    home.mkdir(parents=True, exist_ok=True)
+    timeout = float(os.environ.get("PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS", "120"))
+    port = _free_port()
+    with open(home / "temporary-server.log", "ab") as log:
+        server = subprocess.Popen(
+            [sys.executable, "-m", "prefect", "server", "start", "--host", "127.0.0.1", "--port",
+             str(port), "--analytics-off", "--log-level", "error"],
+            stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    api_url = f"http://127.0.0.1:{port}/api"
     try:
-        yield server.api_url
+        _wait_healthy(api_url, server, timeout, home / "temporary-server.log")
+        os.environ["PREFECT_API_URL"] = api_url
+        try:
+            yield api_url
+        finally:
+            from prefect.events.worker import EventsWorker
+            from prefect.logging.handlers import APILogWorker
+
+            APILogWorker.drain_all(timeout=5)
+            EventsWorker.drain_all(timeout=5)
+            del os.environ["PREFECT_API_URL"]
     finally:
-        from prefect.events.worker import EventsWorker
-        from prefect.logging.handlers import APILogWorker
-
-        APILogWorker.drain_all(timeout=5)
-        EventsWorker.drain_all(timeout=5)
-        del os.environ["PREFECT_API_URL"]
-        with _quiet("prefect"):
-            server.stop()
+        server.terminate()
+        try:
+            server.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            server.kill()
+            server.wait()
 
 
-@contextmanager
-def _quiet(name: str) -> Iterator[None]:
-    """Logger `name` at WARNING for a block."""
-    logger = logging.getLogger(name)
-    level = logger.level
-    logger.setLevel(logging.WARNING)
-    try:
-        yield
-    finally:
-        logger.setLevel(level)
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait_healthy(api_url: str, server, timeout: float, log: Path) -> None:
+    """Poll `/health` until it answers; raise if the server exits or `timeout` s pass."""
+    import time
+    import urllib.error
+    import urllib.request
+
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            with urllib.request.urlopen(f"{api_url}/health", timeout=5) as r:
+                r.read()
+            return
+        except (urllib.error.URLError, OSError):
+            pass
+        if server.poll() is not None or time.monotonic() > deadline:
+            raise RuntimeError(f"the temporary Prefect server on {api_url} did not start "
+                               f"(exit code {server.poll()}); see {log}")
+        time.sleep(0.25)
 
 
 def _flush_c_stdio() -> None:
@@ -173,36 +212,80 @@ def _restarting_runner_class():
     from concurrent.futures.process import BrokenProcessPool
 
     from prefect.futures import PrefectConcurrentFuture
-    from prefect.task_runners import ProcessPoolTaskRunner
+    from prefect.task_runners import ProcessPoolTaskRunner, TaskRunner
 
     log = logging.getLogger("gnp.runtime")
 
-    class RestartingProcessPoolTaskRunner(ProcessPoolTaskRunner):
+    class ResubmittedFuture(PrefectConcurrentFuture):
+        """The future of a task that may be submitted again: its task run is the latest try's."""
+
+        def __init__(self, task_run_id, wrapped_future: concurrent.futures.Future):
+            super().__init__(task_run_id=task_run_id, wrapped_future=wrapped_future)
+            self.latest_task_run_id = task_run_id
+
+        @property
+        def task_run_id(self):
+            return self.latest_task_run_id
+
+    class RestartingProcessPoolTaskRunner(TaskRunner):
         """Prefect's process pool, with a killed worker retried in place (as Dask's nanny does).
 
         A worker process that dies (OOM killer, `kill -9`) breaks a `ProcessPoolExecutor`: every
-        task on it fails with BrokenProcessPool, which fails the flow. Here the pool is started
-        anew and those tasks are submitted again (as new task runs; the lost ones are marked
-        Crashed in Prefect), up to `restarts` times per task. Tasks keep their own `retries` for
-        errors they raise.
+        task on it fails with BrokenProcessPool, which fails the flow. This runner holds a
+        `ProcessPoolTaskRunner` (public API only) and, when it breaks, starts a fresh one and
+        submits those tasks again (as new task runs; the lost ones are marked Crashed in
+        Prefect), up to `restarts` times per task. Tasks keep their own `retries` for errors
+        they raise. Broken pools are closed with the runner.
         """
 
         restarts = 2
         _restart_lock = threading.Lock()  # on the class: instances are pickled with the flow context
 
+        def __init__(self, max_workers: int | None = None):
+            super().__init__()
+            self.max_workers = max_workers
+            self._pools: list[ProcessPoolTaskRunner] = []
+
+        def duplicate(self):
+            return type(self)(max_workers=self.max_workers)
+
+        def __eq__(self, other: object) -> bool:
+            """Equal to a runner of the same size, this class's or Prefect's process pool."""
+            if isinstance(other, type(self)):
+                return other.max_workers == self.max_workers
+            return isinstance(other, ProcessPoolTaskRunner) and other == ProcessPoolTaskRunner(
+                max_workers=self.max_workers)
+
+        def __getstate__(self) -> dict:
+            return {"max_workers": self.max_workers}
+
+        def __setstate__(self, state: dict) -> None:
+            self.__init__(state["max_workers"])
+
+        def __enter__(self):
+            super().__enter__()
+            self._pools = [ProcessPoolTaskRunner(max_workers=self.max_workers).__enter__()]
+            return self
+
+        def __exit__(self, *exc) -> None:
+            for pool in reversed(self._pools):
+                pool.__exit__(*exc)
+            self._pools = []
+            super().__exit__(*exc)
+
         def submit(self, task, parameters, wait_for=None, dependencies=None):
             outer: concurrent.futures.Future = concurrent.futures.Future()
             first = self._submit_once(task, parameters, wait_for, dependencies)
-            future = PrefectConcurrentFuture(task_run_id=first[1].task_run_id, wrapped_future=outer)
+            future = ResubmittedFuture(first[1].task_run_id, outer)
             self._follow(future, outer, first, task, parameters, wait_for, dependencies, self.restarts)
             return future
 
         def _submit_once(self, task, parameters, wait_for, dependencies):
-            executor = self._executor
-            return executor, super().submit(task, parameters, wait_for, dependencies)
+            pool = self._pools[-1]
+            return pool, pool.submit(task, parameters, wait_for, dependencies)
 
         def _follow(self, future, outer, attempt, task, parameters, wait_for, dependencies, left):
-            executor, inner = attempt
+            pool, inner = attempt
 
             def done(_: concurrent.futures.Future) -> None:
                 try:
@@ -211,7 +294,7 @@ def _restarting_runner_class():
                     if left <= 0:
                         outer.set_exception(e)
                         return
-                    # not on this thread: it may be the broken executor's own
+                    # not on this thread: it may be the broken pool's own
                     threading.Thread(target=again, args=(inner.task_run_id,), daemon=True).start()
                     return
                 except BaseException as e:  # noqa: BLE001 - handed to the flow as Prefect would
@@ -221,10 +304,10 @@ def _restarting_runner_class():
 
             def again(lost) -> None:
                 try:
-                    self._restart(executor)
+                    self._restart(pool)
                     _mark_crashed(lost, task.name)
                     retry = self._submit_once(task, parameters, wait_for, dependencies)
-                    future._task_run_id = retry[1].task_run_id
+                    future.latest_task_run_id = retry[1].task_run_id
                     self._follow(future, outer, retry, task, parameters, wait_for, dependencies, left - 1)
                 except BaseException as e:  # noqa: BLE001
                     outer.set_exception(e)
@@ -232,23 +315,13 @@ def _restarting_runner_class():
             inner.wrapped_future.add_done_callback(done)
 
         def _restart(self, broken) -> None:
-            """A fresh executor in place of `broken` (once, however many tasks it failed)."""
-            import multiprocessing
-            from concurrent.futures import ProcessPoolExecutor
-
-            from prefect.task_runners import _initialize_process_pool_worker
-
+            """A fresh pool in place of `broken` (once, however many tasks it failed)."""
             with self._restart_lock:
-                if self._executor is not broken:
+                if self._pools[-1] is not broken:
                     return
                 log.warning("a task-runner worker process died: restarting the pool of %d and "
-                            "resubmitting its tasks", self._max_workers)
-                broken.shutdown(wait=False, cancel_futures=True)
-                self._executor = ProcessPoolExecutor(
-                    max_workers=self._max_workers, mp_context=multiprocessing.get_context("spawn"),
-                    initializer=_initialize_process_pool_worker,
-                    initargs=(self._subprocess_message_queue, getattr(self, "_initializer", None),
-                              getattr(self, "_initargs", ())))
+                            "resubmitting its tasks", self.max_workers)
+                self._pools.append(broken.duplicate().__enter__())
 
     return RestartingProcessPoolTaskRunner
 

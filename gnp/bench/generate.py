@@ -30,7 +30,6 @@ def run(config: Path = Path("configs/boxes.yaml"), geometries: int = GEOMETRIES,
     or a host, the same chunks cost more CPU when run side by side, which bounds the speed-up
     whatever the orchestration does.
     """
-    from flows.generate import generate
     from gnp.data import store
     from gnp.data.generate import read_manifest
 
@@ -43,6 +42,8 @@ def run(config: Path = Path("configs/boxes.yaml"), geometries: int = GEOMETRIES,
         "name": f"bench-{base.name}", "objects_per_chunk": objects_per_chunk, "families": [family.model_dump()]})
     runs: list[dict[int, dict]] = []
     with tempfile.TemporaryDirectory() as tmp, prefect_server():
+        from flows.generate import generate  # Prefect after its server (`prefect_server`)
+
         uri = tracking_uri or f"sqlite:///{Path(tmp) / 'mlflow.db'}"
         for r in range(repeats):
             results = {}
