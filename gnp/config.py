@@ -165,13 +165,15 @@ class EvaluationConfig(_Strict):
     docs/design.md §6); 0 = the encoder's posterior alone, the paper's. The prior is the particle
     filter's box on the latent dims that read as the dynamics when the GNP learned them
     (`train.dynamics_weight` > 0), else N(0, I)."""
-    gnp_information_gain: Literal["encoder", "weighted", "unscented"] = "encoder"
+    gnp_information_gain: Literal["encoder", "weighted", "unscented", "linearised"] = "encoder"
     """Which posterior the GNP's information gain measures (`gnp.acquisition.info_gain`):
     "encoder", the encoder's Gaussian q(z | D ∪ (a, y)) for either outcome of each candidate (the
     paper's Eq. 2), "weighted", the importance-weighted draws that make its predictions (the
     mutual information of outcome and z, as the particle filter's; needs gnp_importance_samples),
-    or "unscented", that mutual information under q's 2d sigma points (one decoder pass, no
-    encoder pass: the cheapest)."""
+    "unscented", that mutual information under q's 2d sigma points (one decoder pass, no
+    encoder pass), or "linearised", that mutual information with the decoder's logit linearised
+    in z at q's mean (one decoder pass at one latent, the outcome's mutual information with
+    the Gaussian logit by quadrature: the cheapest)."""
     front_importance_samples: tuple[int, ...] = ()
     """Importance-weighted draws K of the front's GNP beliefs (`gnp.evaluation.front`,
     docs/design.md §8): for each K the sweep adds a GNP that replays its `gnp-ig` grasps with the
@@ -251,7 +253,8 @@ UNHASHED_DEFAULTS: dict[str, dict[str, object]] = {
     "model": {"encoder_pool": "max"},
     "train": {"synthetic_fraction": 0.0, "from_observation": "no", "kl_ramp": None,
               "rotation": "none", "objective": "elbo", "histories_per_epoch": 16384,
-              "history_batch_size": 64, "history_grasps": 25},
+              "history_batch_size": 64, "history_grasps": 25, "distil_weight": 0.0,
+              "distil_particles": 1000, "distil_histories": 4},
     "evaluation": {"gnp_samples": 32, "gnp_refine_steps": 0, "gnp_importance_samples": 0,
                    "gnp_information_gain": "encoder", "front_importance_samples": []}}
 """Fields added after sweeps were published, left out of the hash at these values (their

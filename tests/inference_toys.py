@@ -100,6 +100,13 @@ class ToyGNP(nn.Module):
     def logits(self, x: Tensor, z: Tensor) -> Tensor:
         return self.decoder(self.grasp(x).unsqueeze(-3) + self.latent(z).unsqueeze(-2)).squeeze(-1)
 
+    def linearised_logits(self, x: Tensor, z: Tensor) -> tuple[Tensor, Tensor]:
+        with torch.inference_mode(False), torch.enable_grad():  # autograd, also under a belief's
+            x, z = x.clone(), z.clone().requires_grad_(True)
+            logits = self.logits(x, z[None])[0]
+            grads = [torch.autograd.grad(f, z, retain_graph=True)[0] for f in logits]
+        return logits.detach(), torch.stack(grads)
+
     def posterior(self, x: Tensor, labels: Tensor) -> tuple[Tensor, Tensor]:
         """q(z | D) of a whole set `x [..., n, Dx]` in one pass (what the belief must match)."""
         return self.head(self.pool(self.point_features(x, labels)))

@@ -166,6 +166,45 @@ def test_unscented_information_gain_is_the_mutual_information_of_the_sigma_point
     assert torch.equal(gains, info_gain.score(belief, candidates)) and float(gains.min()) > -1e-12
 
 
+@pytest.mark.parametrize(("mean", "var"), [(0.0, 0.0), (0.0, 4.0), (1.5, 0.5), (-3.0, 9.0), (4.0, 0.1)])
+def test_logit_gaussian_mutual_information_matches_monte_carlo(mean: float, var: float) -> None:
+    """The quadrature of I(y; f), f ~ N(mean, var), y ~ Bernoulli(σ(f)), is within 0.002 nats of
+    a Monte Carlo estimate, and 0 without spread."""
+    g = torch.Generator().manual_seed(0)
+    f = mean + math.sqrt(var) * torch.randn(400_000, generator=g, dtype=torch.float64)
+    p = torch.sigmoid(f)
+    exact = bald.binary_entropy(p.mean()) - bald.binary_entropy(p).mean()
+    closed = bald.logit_gaussian_mutual_information(torch.tensor(mean), torch.tensor(var))
+    assert abs(float(closed) - float(exact)) < 0.002
+    if var == 0:
+        assert abs(float(closed)) < 1e-12
+
+
+@pytest.mark.parametrize("n_observed", [0, 6])
+def test_linearised_information_gain_is_the_closed_form_of_the_decoders_gradient(n_observed):
+    """`information_gain="linearised"`: the decoder's gradient in z at q's mean is the exact
+    one (autograd), and IG is the Gaussian-logit mutual information of N(f(μ), Σ Jᵢ² σᵢ²)."""
+    from gnp.inference.models import GNPModel
+    from gnp.models.config import ModelConfig
+    from gnp.models.gnp import GNP
+
+    belief = gnp_belief(n_observed, seed=n_observed, information_gain="linearised")
+    candidates, _ = data(5, seed=97)
+    mu, sigma = belief.posterior()
+    logit, grad = belief.model.linearised_logits(candidates, mu)
+    expected = bald.logit_gaussian_mutual_information(logit, (grad**2) @ (sigma**2))
+    assert torch.allclose(info_gain.score(belief, candidates), expected)
+    torch.manual_seed(0)
+    gnp = GNP(ModelConfig(decoder_widths=(16, 8, 8))).eval()
+    x, z = torch.randn(4, gnp.embedder.embedding_dim), torch.randn(gnp.decoder.latent_dim)
+    f, j = GNPModel(gnp).linearised_logits(x, z)
+    zz = z.clone().requires_grad_(True)
+    autograd = torch.stack([torch.autograd.grad(gnp.logits(x[k : k + 1], zz[None])[0, 0], zz)[0]
+                            for k in range(4)])
+    torch.testing.assert_close(f, gnp.logits(x, z[None])[0].detach())
+    torch.testing.assert_close(j, autograd)
+
+
 def test_outcome_features_are_the_point_features_of_either_label():
     """`Encoder.outcome_features` (information gain's hypothetical posteriors) equals
     `point_features` with every label 0, then 1."""

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import lightning as L
 import mlflow
+import numpy as np
 import pandas as pd
 import pytest
 import torch
@@ -430,3 +431,65 @@ def test_synthetic_history_labels_follow_the_decoder() -> None:
     with torch.no_grad():
         draws = torch.stack([synthetic_labels(gnp, grasps, theta) for _ in range(4000)])
     torch.testing.assert_close(draws.mean(0), p, atol=0.03, rtol=0)
+
+
+def test_distilled_filter_targets_are_the_filters_posteriors_on_real_histories(
+        dataset: tuple[Path, str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """`train.distil_weight` (docs/design.md §5, "distilled filter"): the first epoch runs IBIS
+    on real histories of the training objects and keeps its posterior moments in the training's
+    folder; each is the filter's own (standardised) after that prefix of the object's labelled
+    grasps; the term is logged per epoch, and the field is refused outside the posterior objective."""
+    from gnp.inference.models import ObservationLikelihood
+    from gnp.inference.particle_filter import ParticleFilter, prior_box
+    from gnp.data.dataset import GraspDataset
+    from gnp.models.distil import FilterTargets
+    from gnp.models.histories import TARGETS_FILE
+
+    monkeypatch.chdir(tmp_path)
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    with pytest.raises(ValueError, match="distil_weight: .*'posterior' objective"):
+        tiny(distil_weight=1.0)
+    cfg = tiny(epochs=1, from_observation="frozen", objective="posterior", histories_per_epoch=16,
+               history_grasps=6, history_batch_size=8, distil_weight=1.0, distil_particles=64,
+               distil_histories=2)
+    observation = ObservationModule.load_from_checkpoint(
+        train(cfg, dataset[0], "observation", tracking_uri=uri).best_checkpoint).model
+    result = train(cfg, dataset[0], "gnp", tracking_uri=uri)
+    history = mlflow.MlflowClient(uri).get_metric_history(result.run_id, "train/distil")
+    assert len(history) == 1 and torch.isfinite(torch.tensor(history[0].value))
+    targets = FilterTargets(**torch.load(Path(result.best_checkpoint).parents[1] / TARGETS_FILE))
+    objects = GraspDataset(dataset[0], "train", ("train",), ("boxes",))
+    assert len(targets) == 2 * len(objects) and targets.mean.shape == (len(targets), 6, DYNAMICS_DIM)
+    assert bool((targets.var > 0).all())
+    mean, std = GNPModule.load_from_checkpoint(result.best_checkpoint).dynamics_stats
+    item = objects[0]
+    order = np.random.default_rng([cfg.seed, 0]).permutation(len(item["labels"]))[:6]
+    seed = int(np.random.SeedSequence([cfg.seed, 0]).generate_state(2)[0])
+    likelihood = ObservationLikelihood(observation)
+    h = likelihood.features(item["object_cloud"], item["grasps"], item["local"])
+    pf = ParticleFilter(likelihood, *prior_box(item["object_cloud"]), 64, "ibis", seed=seed)
+    for t, i in enumerate(order):
+        pf.update(h[i : i + 1], item["labels"][i : i + 1])
+        torch.testing.assert_close(targets.mean[0, t], ((pf.mean().double() - mean) / std).float())
+    assert torch.equal(targets.labels[0], item["labels"][order])
+
+
+def test_distil_loss_is_the_cross_entropy_from_the_filters_gaussian() -> None:
+    """With zero variance the distilled filter's term is −log q(θ = mean | D_t); the variance
+    adds var / 2σ² per dimension (the Gaussian cross-entropy in closed form)."""
+    from torch.distributions import Normal
+
+    from gnp.models.gnp import GNP
+    from gnp.models.histories import distil_loss, prefix_states
+
+    torch.manual_seed(0)
+    gnp = GNP(ModelConfig(**SMALL_MODEL, encoder_pool="max_mean")).eval()
+    grasps, labels = torch.randn(2, 4, gnp.embedder.embedding_dim), (torch.rand(2, 4) > 0.5).float()
+    mean, var = torch.randn(2, 4, DYNAMICS_DIM), torch.rand(2, 4, DYNAMICS_DIM)
+    enc = gnp.encoder
+    with torch.no_grad():
+        mu, sigma = enc.head(prefix_states(enc, enc.point_features(grasps, labels)))
+        exact = -Normal(mu, sigma).log_prob(mean).sum(-1).mean()
+        torch.testing.assert_close(distil_loss(gnp, grasps, labels, mean, torch.zeros_like(var)), exact)
+        spread = (var / (2 * sigma**2)).sum(-1).mean()
+        torch.testing.assert_close(distil_loss(gnp, grasps, labels, mean, var), exact + spread)

@@ -7,6 +7,9 @@ reduction of the weighted particle posterior, from one likelihood call for the w
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -23,6 +26,22 @@ def mutual_information(p: Tensor, w: Tensor) -> Tensor:
     θᵢ with normalised weights `w [N]` (float64)."""
     p = p.to(torch.float64)
     return binary_entropy(w @ p) - w @ binary_entropy(p)
+
+
+HERMITE_NODES = 32
+"""Gauss-Hermite nodes of `logit_gaussian_mutual_information`."""
+
+
+def logit_gaussian_mutual_information(mean: Tensor, var: Tensor, nodes: int = HERMITE_NODES) -> Tensor:
+    """I(y; f) (nats) of y ~ Bernoulli(σ(f)) with a Gaussian logit f ~ N(mean, var), elementwise:
+    H[E σ(f)] − E H[σ(f)], both expectations by Gauss-Hermite quadrature in one dimension
+    (`nodes` points: a few elementwise operations per candidate, whatever the latent's size)."""
+    x, w = np.polynomial.hermite.hermgauss(nodes)
+    x = torch.as_tensor(x * math.sqrt(2.0))
+    w = torch.as_tensor(w / math.sqrt(math.pi))
+    mean, var = mean.to(torch.float64), var.to(torch.float64)
+    p = torch.sigmoid(mean.unsqueeze(-1) + var.sqrt().unsqueeze(-1) * x)
+    return binary_entropy(p @ w) - binary_entropy(p) @ w
 
 
 @torch.no_grad()

@@ -13,7 +13,12 @@ mutual information, estimated as the particle filter's BALD (`gnp.acquisition.ba
 decoder pass over the pool: the posterior it scores is then the one that predicts.
 `information_gain="unscented"` estimates the same mutual information from q's 2d sigma points
 μ ± √d σᵢ eᵢ with equal weights: deterministic, exact in q's first two moments, and one decoder
-pass over 2d latents × M candidates, the cheapest of the three.
+pass over 2d latents × M candidates. `information_gain="linearised"` is the cheapest: the
+decoder's logit of each candidate linearised in z at q's mean (its exact gradient there, the
+network being piecewise linear) makes the logit Gaussian under q, N(f(μ), Σᵢ Jᵢ² σᵢ²), whose
+mutual information with the outcome is a one-dimensional integral
+(`gnp.acquisition.bald.logit_gaussian_mutual_information`, by quadrature): one decoder pass
+over the M candidates at one latent, and one backward product per layer.
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from gnp.acquisition.bald import mutual_information
+from gnp.acquisition.bald import logit_gaussian_mutual_information, mutual_information
 from gnp.inference.amortized import AmortizedBelief, gaussian_entropy
 
 
@@ -43,14 +48,18 @@ def score(
 ) -> Tensor:
     """Information gain `[M]` (float64, nats) of each candidate `[M, Dx]`; p(y | a, D) as the
     belief predicts unless `prediction` says how ("mc" with `n_samples` draws of z, or "mean").
-    The weighted and unscented estimators take p from their own draws: `prediction` and
-    `n_samples` do not apply."""
+    The weighted, unscented and linearised estimators take p from their own draws or their
+    Gaussian logit: `prediction` and `n_samples` do not apply."""
     if not isinstance(belief, AmortizedBelief):
         raise TypeError(f"info_gain needs an AmortizedBelief, got {type(belief).__name__}")
     belief.validate(candidates, "candidate pool")
     if belief.information_gain == "weighted":
         z, w = belief.weighted_draws()
         return mutual_information(belief.probabilities(z, candidates), w)
+    if belief.information_gain == "linearised":
+        mu, sigma = belief.posterior()
+        logit, grad = belief.model.linearised_logits(candidates, mu)
+        return logit_gaussian_mutual_information(logit, (grad * grad) @ (sigma * sigma))
     if belief.information_gain == "unscented":
         z = belief.sigma_points()
         w = torch.full((z.shape[0],), 1.0 / z.shape[0], dtype=torch.float64)

@@ -17,7 +17,7 @@ from gnp.inference.importance import effective_sample_size, importance_sample
 from gnp.inference.refine import refine
 
 PREDICT_METHODS = ("mc", "mean")
-INFORMATION_GAINS = ("encoder", "weighted", "unscented")
+INFORMATION_GAINS = ("encoder", "weighted", "unscented", "linearised")
 
 
 def gaussian_entropy(sigma: Tensor) -> Tensor:
@@ -42,7 +42,8 @@ class AmortizedBelief(Belief):
     q(z | D ∪ (a, y)) (the paper's Eq. 2), "weighted", the weighted draws themselves (the
     mutual information of the outcome and z, as for the particle filter; needs the weights), or
     "unscented", that mutual information under q's 2d sigma points (one decoder pass over 2d
-    latents and the pool, no encoder pass).
+    latents and the pool, no encoder pass), or "linearised", that mutual information with the
+    decoder's logit linearised in z at q's mean (one decoder pass over the pool at one latent).
     `prior_box` = (low, high) over the first latent dims makes the prior uniform there (the
     particle filter's, for a latent that reads as the standardised dynamics); None = N(0, I).
     """

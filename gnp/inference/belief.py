@@ -44,6 +44,10 @@ class AmortizedModel(Protocol):
     def logits(self, x: Tensor, z: Tensor) -> Tensor:
         """`x [..., n, Dx]`, `z [..., S, d]` -> logit of p(stable) `[..., S, n]`."""
 
+    def linearised_logits(self, x: Tensor, z: Tensor) -> tuple[Tensor, Tensor]:
+        """`x [n, Dx]`, one latent `z [d]` -> the logits `[n]` there and their gradients in z
+        `[n, d]` (information gain "linearised")."""
+
 
 class Likelihood(Protocol):
     """PF observation model: `(params [N, d], grasps [n, ...]) -> p(stable) [N, n]`."""

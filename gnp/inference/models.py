@@ -47,6 +47,9 @@ class GNPModel:
     def logits(self, x: Tensor, z: Tensor) -> Tensor:
         return self.gnp.logits(x, z)
 
+    def linearised_logits(self, x: Tensor, z: Tensor) -> tuple[Tensor, Tensor]:
+        return self.gnp.linearised_logits(x, z)
+
 
 class ObservationLikelihood:
     """`Likelihood` of an `ObservationModel`: `(params [N, 5], h [n, H]) -> p(stable) [N, n]`."""

@@ -99,6 +99,15 @@ class TrainConfig(_Strict):
     history_grasps: int = Field(default=25, ge=1)
     """Grasps per synthetic history (capped at the fewest a training geometry has); the loss
     scores the posterior after each prefix of 1..history_grasps."""
+    distil_weight: float = Field(default=0.0, ge=0)
+    """With objective "posterior", the weight of the distilled filter's term (`gnp.models.distil`,
+    docs/design.md §5): the cross-entropy of q from IBIS's posterior on real histories of the
+    training objects, added to every batch of synthetic histories; 0 = off."""
+    distil_particles: int = Field(default=1000, ge=1)
+    """IBIS particles of the distilled filter's targets."""
+    distil_histories: int = Field(default=4, ge=1)
+    """Random orderings of each training object's labelled grasps (`history_grasps` of them)
+    that the distilled filter's targets follow."""
     kl_warmup_steps: int = Field(default=0, ge=0)
     """Linear ramp of the KL weight from 0 over this many steps; 0 = off."""
     kl_ramp: KLRamp | None = None
@@ -151,6 +160,9 @@ class TrainConfig(_Strict):
         if self.objective == "posterior" and self.synthetic_fraction > 0:
             raise ValueError("synthetic_fraction: applies to the 'elbo' objective; 'posterior' trains "
                              "on synthetic histories alone (set it to 0)")
+        if self.distil_weight > 0 and self.objective != "posterior":
+            raise ValueError("distil_weight: the distilled filter's term is part of the 'posterior' "
+                             f"objective, got objective {self.objective!r}")
         if self.full_context is None and self.targets is None:
             raise ValueError("targets: None (all grasps outside the context) needs a full_context "
                              "range, else no grasp is left as a target")
@@ -163,7 +175,8 @@ GNP_ONLY_TRAIN_FIELDS = frozenset({"kl_weight", "kl_warmup_steps", "partial_cont
                                    "dynamics_weight", "dynamics_standardise",
                                    "synthetic_fraction", "from_observation", "kl_ramp",
                                    "rotation", "objective", "histories_per_epoch",
-                                   "history_batch_size", "history_grasps"})
+                                   "history_batch_size", "history_grasps", "distil_weight",
+                                   "distil_particles", "distil_histories"})
 """TrainConfig fields of the GNP's loss alone: the observation model is trained without them."""
 
 

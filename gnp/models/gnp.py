@@ -51,6 +51,11 @@ class _GraspClassifier(nn.Module):
         -> `[..., S, n]` (`Decoder.logits` on the embeddings' grasp features)."""
         return self.decoder.logits(self.decoder.grasp_features(grasp_emb), z)
 
+    def linearised_logits(self, grasp_emb: Tensor, z: Tensor) -> tuple[Tensor, Tensor]:
+        """Logits `[n]` of grasps `[n, Eg]` at one latent `z [d]` and their gradients in z
+        `[n, d]` (`Decoder.linearised`)."""
+        return self.decoder.linearised(self.decoder.grasp_features(grasp_emb), z)
+
 
 class GNP(_GraspClassifier):
     """Grasp Neural Process: embedder, set encoder q(z | D) and decoder p(y | grasp, z)."""

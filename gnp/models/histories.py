@@ -13,12 +13,18 @@ labels, so they are computed once for every training grasp; a batch costs the en
 posterior after each number of grasps the evaluation meets. Minimising it over histories drawn
 from prior × likelihood fits q to the posterior's moments (forward KL), the Gaussian that the
 filter's particles moment-match to.
+
+With `train.distil_weight` > 0 every batch also holds real histories of the training objects
+with the particle filter's posterior after each prefix (`gnp.models.distil`), and `distil_loss`
+scores q against it: the posterior estimator is then also taught on the labels it meets.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import torch
 from torch import Tensor
@@ -30,7 +36,8 @@ from gnp.inference.particle_filter import prior_box
 from gnp.models.components.encoder import Encoder
 from gnp.models.config import DYNAMICS_DIM, TrainConfig
 from gnp.models.datamodule import GraspDataModule
-from gnp.models.gnp import GNP
+from gnp.models.distil import FilterTargets, cached_filter_targets, filter_targets
+from gnp.models.gnp import GNP, ObservationModel
 
 
 @dataclass(frozen=True)
@@ -86,11 +93,14 @@ class _Draws(Dataset):
 
 class HistoryBatch:
     """Collate of geometry indices into histories: `n` of the geometry's grasps in random order
-    and θ uniform in its box (standardised), from its own seeded stream."""
+    and θ uniform in its box (standardised), from its own seeded stream; with `targets`, as many
+    real histories drawn from them (keys `real_*`)."""
 
-    def __init__(self, geometries: EmbeddedGeometries, n: int, seed: int):
+    def __init__(self, geometries: EmbeddedGeometries, n: int, seed: int,
+                 targets: FilterTargets | None = None):
         self.geometries = geometries
         self.n = min(n, min(len(g) for g in geometries.grasps))
+        self.targets = targets
         self.generator = torch.Generator().manual_seed(seed)
 
     def __call__(self, indices: Sequence[int]) -> dict[str, Tensor]:
@@ -100,7 +110,13 @@ class HistoryBatch:
         idx = torch.as_tensor(list(indices))
         low, high = g.low[idx], g.high[idx]
         u = torch.rand(low.shape, generator=self.generator)
-        return {"grasps": grasps, "theta": low + (high - low) * u}
+        batch = {"grasps": grasps, "theta": low + (high - low) * u}
+        if self.targets is not None:
+            t = self.targets
+            real = torch.randint(len(t), (len(indices),), generator=self.generator)
+            batch |= {"real_grasps": t.grasps[real], "real_labels": t.labels[real],
+                      "real_mean": t.mean[real], "real_var": t.var[real]}
+        return batch
 
 
 def synthetic_labels(model: GNP, grasps: Tensor, theta: Tensor, generator: torch.Generator | None = None
@@ -134,25 +150,63 @@ def posterior_loss(model: GNP, grasps: Tensor, labels: Tensor, theta: Tensor) ->
     return -Normal(mu[..., :d], sigma[..., :d]).log_prob(theta.unsqueeze(-2)).sum(-1).mean()
 
 
+def distil_loss(model: GNP, grasps: Tensor, labels: Tensor, mean: Tensor, var: Tensor) -> Tensor:
+    """Mean over histories and prefixes of E_N(mean, var)[−log q(θ | D_t)] (nats), the
+    filter's posterior mean and marginal variances `[B, n, d]` after each prefix: q's Gaussian
+    cross-entropy from the filter's moment-matched one, in closed form per dimension."""
+    enc = model.encoder
+    mu, sigma = enc.head(prefix_states(enc, enc.point_features(grasps, labels)))
+    d = mean.shape[-1]
+    mu, sigma = mu[..., :d], sigma[..., :d]
+    nll = sigma.log() + 0.5 * math.log(2 * math.pi) + (var + (mean - mu) ** 2) / (2 * sigma**2)
+    return nll.sum(-1).mean()
+
+
+TARGETS_FILE = "filter_targets.pt"
+"""The distilled filter's targets, kept in the training's folder (computed once, reused on resume)."""
+
+
 class HistoriesDataModule(GraspDataModule):
     """Training batches of synthetic histories (`train.histories_per_epoch` an epoch,
     `train.history_batch_size` a batch, of `train.history_grasps` grasps each) on the training geometries; validation as
     `GraspDataModule`'s, on the real held-out grasps. `attach` embeds the grasps once, with the
-    model that will be trained (its frozen embedder)."""
+    model that will be trained (its frozen embedder); with `train.distil_weight` > 0 the first
+    training epoch runs the filter on the training objects' real histories (`gnp.models.distil`),
+    its targets kept in the training's folder (`TARGETS_FILE`)."""
 
     def __init__(self, root, config: TrainConfig, family: str | None = None, seed: int = 0):
         super().__init__(root, config, family, seed)
         self.geometries: EmbeddedGeometries | None = None
+        self.model: GNP | None = None
+        self.observation: ObservationModel | None = None
+        self.stats: tuple[Tensor, Tensor] | None = None
 
-    def attach(self, model: GNP, stats: tuple[Tensor, Tensor] | None) -> None:
+    def attach(self, model: GNP, stats: tuple[Tensor, Tensor] | None,
+               observation: ObservationModel | None = None) -> None:
+        if self.config.distil_weight > 0 and observation is None:
+            raise ValueError("train.distil_weight > 0 distils the filter on the observation model: "
+                             "attach it")
         self.setup("fit")
+        self.model, self.observation, self.stats = model, observation, stats
         self.geometries = embed_geometries(model, self.train_set, stats)
+
+    def filter_targets(self, folder: Path) -> FilterTargets | None:
+        """The distilled filter's targets (None when `train.distil_weight` is 0), read from
+        `folder` or computed there."""
+        cfg = self.config
+        if cfg.distil_weight == 0:
+            return None
+        return cached_filter_targets(folder / TARGETS_FILE, lambda: filter_targets(
+            self.model, self.observation, self.train_set, self.stats, cfg.history_grasps,
+            cfg.distil_histories, cfg.distil_particles, self.seed))
 
     def train_dataloader(self) -> DataLoader:
         if self.geometries is None:
             raise RuntimeError("HistoriesDataModule: call attach(model, stats) before training")
         cfg = self.config
+        folder = Path(self.trainer.default_root_dir) if self.trainer is not None else Path(".")
+        collate = HistoryBatch(self.geometries, cfg.history_grasps, self.seed,
+                               self.filter_targets(folder))
         return DataLoader(_Draws(len(self.geometries), cfg.histories_per_epoch),
                           batch_size=cfg.history_batch_size, shuffle=True,
-                          generator=torch.Generator().manual_seed(self.seed),
-                          collate_fn=HistoryBatch(self.geometries, cfg.history_grasps, self.seed))
+                          generator=torch.Generator().manual_seed(self.seed), collate_fn=collate)

@@ -29,7 +29,8 @@ a key leaves such a field out at that value, when the field cannot change the mo
 term) and for the observation model (which does not depend on it), so those trainings are still
 found. Fields that config hashes also leave out at their old value come from `UNHASHED_DEFAULTS`."""
 ALWAYS_KEYED = frozenset({"kl_ramp", "rotation", "objective", "histories_per_epoch",
-                          "history_batch_size", "history_grasps"})
+                          "history_batch_size", "history_grasps", "distil_weight",
+                          "distil_particles", "distil_histories"})
 """Legacy fields that change a GNP without a dynamics term too: keyed whenever not at their
 legacy value."""
 DEFAULT_ROOT = Path("runs")

@@ -21,7 +21,7 @@ from torchmetrics.classification import BinaryAccuracy, BinaryAveragePrecision
 from gnp.models.augment import rotate_batch
 from gnp.models.config import ModelConfig, TrainConfig
 from gnp.models.gnp import GNP, Batch, ObservationModel
-from gnp.models.histories import posterior_loss, synthetic_labels
+from gnp.models.histories import distil_loss, posterior_loss, synthetic_labels
 from gnp.models.loss import gnp_loss, observation_loss
 from gnp.models.synthetic import SyntheticObjects
 
@@ -135,11 +135,19 @@ class GNPModule(_Module):
         return terms.loss
 
     def _posterior_step(self, batch: Batch) -> Tensor:
-        """−log q(θ | D_t) over the prefixes of synthetic histories labelled by the decoder."""
+        """−log q(θ | D_t) over the prefixes of synthetic histories labelled by the decoder, plus
+        `train.distil_weight` times the distilled filter's term on the batch's real histories."""
         labels = synthetic_labels(self.model, batch["grasps"], batch["theta"])
-        loss = posterior_loss(self.model, batch["grasps"], labels, batch["theta"])
-        self.log_dict({"train/loss": loss, "train/dynamics_nll": loss}, on_step=False,
-                      on_epoch=True, batch_size=batch["grasps"].shape[0], sync_dist=True)
+        nll = posterior_loss(self.model, batch["grasps"], labels, batch["theta"])
+        terms = {"train/dynamics_nll": nll}
+        loss = nll
+        if "real_grasps" in batch:
+            distil = distil_loss(self.model, batch["real_grasps"], batch["real_labels"],
+                                 batch["real_mean"], batch["real_var"])
+            loss = nll + self.train_config.distil_weight * distil
+            terms["train/distil"] = distil
+        self.log_dict(terms | {"train/loss": loss}, on_step=False, on_epoch=True,
+                      batch_size=batch["grasps"].shape[0], sync_dist=True)
         return loss
 
     def validation_step(self, batch: Batch, batch_idx: int) -> None:

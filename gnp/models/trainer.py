@@ -60,7 +60,7 @@ def make_module(kind: Kind, cfg: Config, data: GraspDataModule) -> L.LightningMo
             module.model.decoder.requires_grad_(False)
         if isinstance(data, HistoriesDataModule):
             data.attach(module.model, None if module.dynamics_stats is None
-                        else tuple(module.dynamics_stats))
+                        else tuple(module.dynamics_stats), observation)
         return module
     return ObservationModule(cfg.model, observation_train_config(cfg.train))
 

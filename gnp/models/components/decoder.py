@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 
 from gnp.models.components.pointnet import mlp, run_mlp
@@ -54,6 +55,21 @@ class Decoder(nn.Module):
         parts = (hz,) if chunk >= hz.shape[-2] else hz.split(chunk, dim=-2)
         outs = [self._rest(torch.relu_(hg + part.unsqueeze(-2))) for part in parts]
         return outs[0] if len(outs) == 1 else torch.cat(outs, dim=-2)
+
+    def linearised(self, h: Tensor, z: Tensor) -> tuple[Tensor, Tensor]:
+        """The logit of each grasp `h [n, H]` at one latent `z [d]`, and its gradient in z,
+        `([n], [n, d])`: the network is piecewise linear (ReLU), so the gradient is the product
+        of the layers' weights through the units active at z, one matrix product per layer."""
+        pre = [h + self.latent_layer.weight @ z]
+        layers = [m for m in self.rest if isinstance(m, nn.Linear)]
+        for layer in layers[:-1]:
+            pre.append(F.linear(torch.relu(pre[-1]), layer.weight, layer.bias))
+        out = layers[-1]
+        logit = torch.relu(pre[-1]) @ out.weight[0] + out.bias[0]
+        grad = out.weight[0] * (pre[-1] > 0)
+        for layer, a in zip(reversed(layers[:-1]), reversed(pre[:-1])):
+            grad = (grad @ layer.weight) * (a > 0)
+        return logit, grad @ self.latent_layer.weight
 
     def _rest(self, hidden: Tensor) -> Tensor:
         """The layers after the first, `[..., H] -> [...]`; the one-unit output layer as a

@@ -64,7 +64,7 @@ class Encoder(nn.Module):
 
     def point_features(self, grasp_emb: Tensor, labels: Tensor) -> Tensor:
         """`[..., n, Eg]`, labels `[..., n]` in {0, 1} -> `[..., n, F]`."""
-        y = labels.to(grasp_emb.dtype).unsqueeze(-1)
+        y = (labels if labels.dtype == grasp_emb.dtype else labels.to(grasp_emb.dtype)).unsqueeze(-1)
         return run_mlp(self.point_mlp, torch.cat([grasp_emb, y], dim=-1))
 
     def outcome_features(self, grasp_emb: Tensor) -> Tensor:
@@ -120,7 +120,11 @@ class Encoder(nn.Module):
     def head(self, pooled: Tensor) -> tuple[Tensor, Tensor]:
         """State `[..., S] -> (mu, sigma)` `[..., d]`; sigma = 1e-4 + softplus; empty set ->
         N(0, I). A set is empty when its max is -inf (then every feature's is, so the first
-        decides) or its count is 0."""
+        decides) or its count is 0. A single state that is not empty (a belief's, after a
+        grasp) skips the masks: the few-row path of an update."""
+        if pooled.dim() == 1 and not self._is_empty(pooled):
+            mu, raw = run_mlp(self.head_mlp, self._head_input(pooled)).chunk(2, dim=-1)
+            return mu, SIGMA_MIN + F.softplus(raw)
         if self._sum:
             f = self.feature_dim
             count = pooled[..., -1:]
@@ -133,6 +137,19 @@ class Encoder(nn.Module):
             x = pooled.masked_fill(empty, 0.0)
         mu, raw = run_mlp(self.head_mlp, x).chunk(2, dim=-1)
         return mu.masked_fill(empty, 0.0), (SIGMA_MIN + F.softplus(raw)).masked_fill(empty, 1.0)
+
+    def _is_empty(self, state: Tensor) -> bool:
+        """Whether one state `[S]` is the empty set's."""
+        return float(state[-1]) == 0 if self._sum else bool(torch.isneginf(state[0]))
+
+    def _head_input(self, state: Tensor) -> Tensor:
+        """The head's input from a non-empty state: the max, the mean and log(1 + n)."""
+        if not self._sum:
+            return state
+        f = self.feature_dim
+        count = state[..., -1:]
+        parts = [state[..., :f]] if self._max else []
+        return torch.cat([*parts, state[..., -1 - f:-1] / count, torch.log1p(count)], dim=-1)
 
     def posterior(
         self, grasp_emb: Tensor, labels: Tensor, mask: Tensor | None = None
