@@ -53,16 +53,16 @@ def score(
     if not isinstance(belief, AmortizedBelief):
         raise TypeError(f"info_gain needs an AmortizedBelief, got {type(belief).__name__}")
     belief.validate(candidates, "candidate pool")
-    if belief.information_gain == "weighted":
-        z, w = belief.weighted_draws()
-        return mutual_information(belief.probabilities(z, candidates), w)
     if belief.information_gain == "linearised":
         mu, sigma = belief.posterior()
         logit, grad = belief.model.linearised_logits(candidates, mu)
         return logit_gaussian_mutual_information(logit, (grad * grad) @ (sigma * sigma))
-    if belief.information_gain == "unscented":
-        z = belief.sigma_points()
-        w = torch.full((z.shape[0],), 1.0 / z.shape[0], dtype=torch.float64)
+    if belief.information_gain in ("weighted", "unscented"):
+        if belief.information_gain == "weighted":
+            z, w = belief.weighted_draws()
+        else:
+            z = belief.sigma_points()
+            w = torch.full((z.shape[0],), 1.0 / z.shape[0], dtype=torch.float64)
         return mutual_information(belief.probabilities(z, candidates), w)
     h = posterior_entropies(belief, candidates)
     p = belief.predict(candidates, method=prediction, n_samples=n_samples).to(torch.float64)
