@@ -370,24 +370,38 @@ def _merged(base: dict, update: dict) -> dict:
 
 
 def _resolve(path: Path, seen: tuple[Path, ...] = ()) -> dict:
-    """The YAML mapping of `path` with its `extends: BASE.yaml` (relative to the file) merged in."""
+    """The YAML mapping of `path` with its parents merged in: `extends: BASE.yaml` or a list
+    `extends: [A.yaml, B.yaml]` (paths relative to the file), merged left to right, then the file."""
     data = _read_yaml(path)
-    base = data.pop("extends", None)
-    if base is None:
+    parents = data.pop("extends", None)
+    if parents is None:
         return data
-    if not isinstance(base, str):
-        raise ConfigError(f"{path}: extends: expected a file name, got {type(base).__name__}")
-    base_path = (path.parent / base).resolve()
-    if base_path in seen or base_path == path.resolve():
-        raise ConfigError(f"{path}: extends: {base} extends itself")
-    return _merged(_resolve(base_path, (*seen, path.resolve())), data)
+    if isinstance(parents, str):
+        parents = [parents]
+    if not isinstance(parents, list) or not all(isinstance(p, str) for p in parents):
+        raise ConfigError(f"{path}: extends: expected a file name or a list of file names, got "
+                          f"{parents!r}")
+    here = (*seen, path.resolve())
+    out: dict = {}
+    for parent in parents:
+        parent_path = (path.parent / parent).resolve()
+        if parent_path == path.resolve():
+            raise ConfigError(f"{path}: extends: {parent} extends itself")
+        if parent_path in here:
+            cycle = " -> ".join(str(p) for p in (*here[here.index(parent_path):], parent_path))
+            raise ConfigError(f"{path}: extends: {parent} makes a cycle: {cycle}")
+        if not parent_path.is_file():
+            raise ConfigError(f"{path}: extends: {parent}: config file not found ({parent_path})")
+        out = _merged(out, _resolve(parent_path, here))
+    return _merged(out, data)
 
 
 def load_config(path: str | Path, **overrides: object) -> Config:
     """Read and validate a YAML config; errors name the file and each bad field.
 
-    A config may start from another with `extends: other.yaml` (a path relative to it): its
-    mappings are merged over the other's, so a variant states only what it changes.
+    A config may start from others with `extends: other.yaml` or `extends: [a.yaml, b.yaml]`
+    (paths relative to it): the parents are merged left to right and the file over them, mappings
+    key by key and anything else (lists too) replaced, so a variant states only what it changes.
     """
     path = Path(path)
     data = _resolve(path)

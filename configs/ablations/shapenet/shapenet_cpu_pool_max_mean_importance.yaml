@@ -5,7 +5,15 @@
 # Measured (186 scored test objects): within 0.017 of the 10,000-particle filter replaying its
 # grasps in median AP at every step from 5 on (paired within 0.004), IG ahead of random at 2-10
 # grasps by +0.02 ... +0.09 (README, "Results on shapenet_cpu").
-extends: shapenet_cpu_pool_max_mean.yaml
+extends: ../../base/shapenet_cpu_200_test.yaml
 name: shapenet_cpu_pool_max_mean_importance
+model:
+  encoder_pool: max_mean
+train:
+  epochs: 60
+  dynamics_weight: 30.0
+  synthetic_fraction: 0.5
+  from_observation: frozen
 evaluation:
+  gnp_samples: 512
   gnp_importance_samples: 2048

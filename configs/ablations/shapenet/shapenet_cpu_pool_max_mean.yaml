@@ -6,7 +6,14 @@
 # halves at 5-6 grasps (-0.039 / -0.031 in medians against -0.088 / -0.078) and stays about -0.03
 # from 8 on, and the posterior on random grasps is as far from the filter's as the max pool's
 # (README, "Results on shapenet_cpu").
-extends: shapenet_cpu_200_test.yaml
+extends: ../../base/shapenet_cpu_200_test.yaml
 name: shapenet_cpu_pool_max_mean
 model:
   encoder_pool: max_mean
+train:
+  epochs: 60
+  dynamics_weight: 30.0
+  synthetic_fraction: 0.5
+  from_observation: frozen
+evaluation:
+  gnp_samples: 512

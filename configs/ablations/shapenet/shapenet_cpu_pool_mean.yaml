@@ -5,7 +5,14 @@
 # from epoch 9 to 31 (the max pool's: 0.25 by epoch 25), and the training was stopped; likely a
 # mean dilutes the few grasps that rule out a CoM among the many that agree (README, "Results on
 # shapenet_cpu").
-extends: shapenet_cpu_200_test.yaml
+extends: ../../base/shapenet_cpu_200_test.yaml
 name: shapenet_cpu_pool_mean
 model:
   encoder_pool: mean
+train:
+  epochs: 60
+  dynamics_weight: 30.0
+  synthetic_fraction: 0.5
+  from_observation: frozen
+evaluation:
+  gnp_samples: 512

@@ -5,7 +5,13 @@
 # trained separately, to tell whether the weights' parity with the filter holds beyond one training.
 # Measured: within 0.012 of IBIS@10,000 in medians at every step from 5 grasps (paired within
 # 0.004, every interval containing 0), IG ahead of random at 2-10 (README, "A second encoder").
-extends: shapenet_cpu_200_test.yaml
+extends: ../../base/shapenet_cpu_200_test.yaml
 name: shapenet_cpu_200_test_importance
+train:
+  epochs: 60
+  dynamics_weight: 30.0
+  synthetic_fraction: 0.5
+  from_observation: frozen
 evaluation:
+  gnp_samples: 512
   gnp_importance_samples: 2048

@@ -1,0 +1,158 @@
+"""Every YAML file under configs/ loads, and its meaning is pinned: a config's hash names its
+models, datasets and sweeps, so an edit to a base (or to a user config an ablation extends) that
+changes another config's hash must fail here rather than silently start a new experiment.
+
+configs/base/ holds fragments (data and evaluation sizes, no `name`) that are only extended: they
+are loaded as parents only (`gnp.config._resolve`), never validated as configs. Every other file
+is a full config, loaded with `load_config` and pinned in `HASHES` under its `name`, which is also
+its file name."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from gnp.config import ConfigError, _resolve, load_config
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+BASE = CONFIGS / "base"
+ABLATIONS = CONFIGS / "ablations"
+
+HASHES: dict[str, tuple[str, str]] = {
+    # name: (Config.hash(), Config.data_hash())
+    "boxes": ("32f37c5937c7021b", "f1e90efa1ac86771"),
+    "boxes_cpu": ("ab7a1053ce96899b", "5376073e21c3f144"),
+    "boxes_cpu_dynamics": ("78b457aac818db0b", "5376073e21c3f144"),
+    "boxes_cpu_dynamics_raw": ("3b9450c85f8cbf06", "5376073e21c3f144"),
+    "boxes_cpu_dynamics_small_t": ("4c33e312f5ecceef", "5376073e21c3f144"),
+    "boxes_cpu_dynamics_synthetic": ("a6b42e399b1e78b3", "5376073e21c3f144"),
+    "boxes_cpu_dynamics_synthetic_frozen_512": ("b210574e04a5ab8a", "5376073e21c3f144"),
+    "boxes_cpu_dynamics_synthetic_frozen_small_t": ("8ac67aa3ec3ea2d0", "5376073e21c3f144"),
+    "boxes_cpu_elbo": ("1cf4eabedacd24b4", "5376073e21c3f144"),
+    "boxes_cpu_posterior": ("ef9b86ac2590e282", "5376073e21c3f144"),
+    "boxes_cpu_posterior_seed1": ("775b085913e524a0", "0f6ef537239fdaa9"),
+    "cluster_example": ("a41b3809476f0501", "bd1261c83c1e5525"),
+    "shapenet_cpu": ("6cb7306497ee781c", "3b4eef1fef3ef731"),
+    "shapenet_cpu_200_test": ("859644359cf7bdc1", "01df06113951af32"),
+    "shapenet_cpu_200_test_importance": ("56029f98aa616274", "01df06113951af32"),
+    "shapenet_cpu_distil": ("d6e1541c3b2468a7", "3b4eef1fef3ef731"),
+    "shapenet_cpu_dynamics": ("0fa893021bef39a1", "3b4eef1fef3ef731"),
+    "shapenet_cpu_dynamics_small_t": ("3f920d1e4a6f5aee", "3b4eef1fef3ef731"),
+    "shapenet_cpu_dynamics_synthetic": ("46ae4ef79c2cf000", "3b4eef1fef3ef731"),
+    "shapenet_cpu_dynamics_synthetic_long": ("ce209e07032369fb", "3b4eef1fef3ef731"),
+    "shapenet_cpu_dynamics_synthetic_long_frozen": ("c028358b3264b6d1", "3b4eef1fef3ef731"),
+    "shapenet_cpu_dynamics_synthetic_long_frozen_512": ("c00d97f08aff085f", "3b4eef1fef3ef731"),
+    "shapenet_cpu_dynamics_synthetic_long_frozen_refined": ("78c9e780bfe3d59e", "3b4eef1fef3ef731"),
+    "shapenet_cpu_dynamics_synthetic_long_frozen_small_t": ("71a9dc980afe9335", "3b4eef1fef3ef731"),
+    "shapenet_cpu_dynamics_synthetic_long_small_t": ("8a49ec1a30e09513", "3b4eef1fef3ef731"),
+    "shapenet_cpu_dynamics_synthetic_only": ("14f354a51470bdd2", "3b4eef1fef3ef731"),
+    "shapenet_cpu_dynamics_synthetic_only_frozen": ("1a223b375fe3b84e", "3b4eef1fef3ef731"),
+    "shapenet_cpu_elbo": ("2ac00f7de5d1a63e", "3b4eef1fef3ef731"),
+    "shapenet_cpu_elbo_authors": ("8a08eb8a59910fc3", "3b4eef1fef3ef731"),
+    "shapenet_cpu_pool_max_mean": ("01d627eefeed2960", "01df06113951af32"),
+    "shapenet_cpu_pool_max_mean_importance": ("9d56f6718b7db091", "01df06113951af32"),
+    "shapenet_cpu_pool_mean": ("d5657e030bf217db", "01df06113951af32"),
+    "shapenet_cpu_posterior": ("63d1b26cbf7fb034", "3b4eef1fef3ef731"),
+    "shapenet_cpu_posterior_seed1": ("fb071ae9c14c1b61", "3e95911078ba78e1"),
+    "shapenet_style": ("5d8c45b0d0307c31", "0242279dd4ca13df"),
+    "smoke": ("b50942d233eb1246", "bd1261c83c1e5525"),
+}
+"""Measured before configs/ was regrouped (commit ed23528, flat files with `extends` chains):
+the regrouping changed no config's meaning. A change here is a new experiment: give it a new name."""
+
+
+def yaml_files() -> list[Path]:
+    return sorted(CONFIGS.rglob("*.yaml"))
+
+
+def full_configs() -> list[Path]:
+    return [p for p in yaml_files() if BASE not in p.parents]
+
+
+def parents(path: Path) -> list[Path]:
+    """The files `path` extends directly, resolved."""
+    extends = yaml.safe_load(path.read_text(encoding="utf-8")).get("extends") or []
+    return [(path.parent / p).resolve() for p in ([extends] if isinstance(extends, str) else extends)]
+
+
+def rel(path: Path) -> str:
+    return str(path.relative_to(CONFIGS))
+
+
+@pytest.mark.parametrize("path", full_configs(), ids=rel)
+def test_every_config_loads_with_its_pinned_hash(path):
+    cfg = load_config(path)
+    assert cfg.name == path.stem, f"{rel(path)}: name {cfg.name!r} is not its file name"
+    assert cfg.name in HASHES, f"{rel(path)}: pin its hashes in HASHES: {cfg.hash()!r}, {cfg.data_hash()!r}"
+    assert (cfg.hash(), cfg.data_hash()) == HASHES[cfg.name], (
+        f"{rel(path)} changed meaning: hash {cfg.hash()}, data hash {cfg.data_hash()} (pinned "
+        f"{HASHES[cfg.name]}); a parent's edit changed it, or it is a new experiment")
+
+
+def test_every_pinned_config_has_a_file():
+    assert sorted(HASHES) == sorted(p.stem for p in full_configs())
+
+
+@pytest.mark.parametrize("path", sorted(BASE.rglob("*.yaml")), ids=rel)
+def test_bases_are_fragments_extended_by_a_config(path):
+    data = _resolve(path)
+    assert data and "name" not in data, f"{rel(path)}: a base has no name (it is not run alone)"
+    with pytest.raises(ConfigError, match="name"):
+        load_config(path)
+    users = [p for p in yaml_files() if path.resolve() in parents(p)]
+    assert users, f"{rel(path)}: no config extends it"
+
+
+def test_ablations_extend_bases_and_user_configs_only():
+    """An ablation states everything it changes over bases (and, where it is one experiment's
+    variant, that user config): editing one ablation never changes another."""
+    for path in yaml_files():
+        for parent in parents(path):
+            assert parent.is_file(), f"{rel(path)}: extends a missing {parent}"
+            assert ABLATIONS not in parent.parents, f"{rel(path)} extends the ablation {rel(parent)}"
+            if BASE in path.parents:
+                assert BASE in parent.parents, f"the base {rel(path)} extends {rel(parent)}"
+
+
+def test_extends_takes_a_list_merged_left_to_right(tmp_path):
+    (tmp_path / "a.yaml").write_text("seed: 1\ntrain: {epochs: 5, batch_size: 3}\n"
+                                     "families: [{name: boxes, train_geometries: 2, test_geometries: 1}]\n")
+    (tmp_path / "b.yaml").write_text("seed: 2\ntrain: {epochs: 7}\n")
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "c.yaml").write_text("extends: [../a.yaml, ../b.yaml]\nname: c\n"
+                                             "train: {patience: 4}\n")
+    cfg = load_config(tmp_path / "sub" / "c.yaml")
+    assert (cfg.seed, cfg.train.epochs, cfg.train.batch_size, cfg.train.patience) == (2, 7, 3, 4)
+    assert cfg.families[0].train_geometries == 2
+    (tmp_path / "d.yaml").write_text("extends: [b.yaml, a.yaml]\nname: d\n")
+    assert (load_config(tmp_path / "d.yaml").seed, load_config(tmp_path / "d.yaml").train.epochs) == (1, 5)
+    # a diamond is no cycle: e extends a twice, through f and directly
+    (tmp_path / "f.yaml").write_text("extends: a.yaml\ntrain: {epochs: 9}\n")
+    (tmp_path / "e.yaml").write_text("extends: [f.yaml, a.yaml]\nname: e\n")
+    assert load_config(tmp_path / "e.yaml").train.epochs == 5
+    # a single string is one parent, as before
+    (tmp_path / "g.yaml").write_text("extends: a.yaml\nname: g\n")
+    assert load_config(tmp_path / "g.yaml").seed == 1
+
+
+def test_extends_errors_name_the_file(tmp_path):
+    (tmp_path / "a.yaml").write_text("name: a\n")
+    (tmp_path / "orphan.yaml").write_text("extends: [a.yaml, missing.yaml]\nname: x\n")
+    with pytest.raises(ConfigError, match=r"orphan\.yaml: extends: missing\.yaml: config file not found"):
+        load_config(tmp_path / "orphan.yaml")
+    (tmp_path / "self.yaml").write_text("extends: [a.yaml, self.yaml]\nname: x\n")
+    with pytest.raises(ConfigError, match=r"self\.yaml: extends: self\.yaml extends itself"):
+        load_config(tmp_path / "self.yaml")
+    (tmp_path / "p.yaml").write_text("extends: q.yaml\nname: p\n")
+    (tmp_path / "q.yaml").write_text("extends: [a.yaml, p.yaml]\n")
+    cycle = r"q\.yaml: extends: p\.yaml makes a cycle: .*p\.yaml -> .*q\.yaml -> .*p\.yaml"
+    with pytest.raises(ConfigError, match=cycle):
+        load_config(tmp_path / "p.yaml")
+    (tmp_path / "bad.yaml").write_text("extends: {a: 1}\nname: x\n")
+    with pytest.raises(ConfigError, match=r"bad\.yaml: extends: expected a file name or a list"):
+        load_config(tmp_path / "bad.yaml")
+    (tmp_path / "bad2.yaml").write_text("extends: [a.yaml, 3]\nname: x\n")
+    with pytest.raises(ConfigError, match=r"bad2\.yaml: extends: expected a file name or a list"):
+        load_config(tmp_path / "bad2.yaml")
