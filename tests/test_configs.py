@@ -63,6 +63,20 @@ HASHES: dict[str, tuple[str, str]] = {
 the regrouping changed no config's meaning. A change here is a new experiment: give it a new name."""
 
 
+USER_CONFIGS = {"smoke", "boxes_cpu", "shapenet_cpu", "boxes", "shapenet_style", "cluster_example"}
+"""The configs at the top of configs/, the ones the README and Makefile name."""
+
+VARIANTS: dict[str, tuple[str, set[str]]] = {
+    "boxes_cpu_posterior_seed1": ("boxes_cpu_posterior", {"name", "seed", "families"}),
+    "shapenet_cpu_posterior_seed1": ("shapenet_cpu_posterior", {"name", "seed", "families"}),
+    "shapenet_cpu_distil": ("shapenet_cpu_posterior", {"name", "train.distil_weight", "train.distil_particles",
+                                                       "train.distil_histories", "evaluation.gnp_information_gain"}),
+}
+"""Ablations that repeat another ablation's settings (an ablation extends no ablation) and must
+differ from it only in these fields (dotted; a group covers its fields): an edit to the one that
+is not repeated in the other fails here."""
+
+
 def yaml_files() -> list[Path]:
     return sorted(CONFIGS.rglob("*.yaml"))
 
@@ -114,6 +128,34 @@ def test_ablations_extend_bases_and_user_configs_only():
             assert ABLATIONS not in parent.parents, f"{rel(path)} extends the ablation {rel(parent)}"
             if BASE in path.parents:
                 assert BASE in parent.parents, f"the base {rel(path)} extends {rel(parent)}"
+
+
+def test_the_top_level_holds_the_user_configs_which_extend_bases_only():
+    assert {p.stem for p in CONFIGS.glob("*.yaml")} == USER_CONFIGS
+    assert {p.name for p in CONFIGS.iterdir() if p.is_dir()} == {"base", "ablations"}
+    for name in USER_CONFIGS:
+        for parent in parents(CONFIGS / f"{name}.yaml"):
+            assert BASE in parent.parents, f"{name}.yaml extends {rel(parent)}, not a base"
+
+
+def leaves(data: dict, prefix: str = "") -> dict[str, object]:
+    out: dict[str, object] = {}
+    for key, value in data.items():
+        if isinstance(value, dict) and value:
+            out |= leaves(value, f"{prefix}{key}.")
+        else:
+            out[prefix + key] = value
+    return out
+
+
+@pytest.mark.parametrize("name", sorted(VARIANTS))
+def test_repeated_ablations_differ_only_where_they_say(name):
+    of, fields = VARIANTS[name]
+    configs = {p.stem: p for p in full_configs()}
+    a, b = (leaves(load_config(configs[n]).model_dump(mode="json")) for n in (of, name))
+    differ = {key for key in a.keys() | b.keys() if a.get(key) != b.get(key)}
+    covered = {key for key in differ if any(key == f or key.startswith(f + ".") for f in fields)}
+    assert differ == covered, f"{name} differs from {of} in {sorted(differ - covered)}: repeat the edit"
 
 
 def test_extends_takes_a_list_merged_left_to_right(tmp_path):

@@ -6,7 +6,7 @@
 # the mutual information under q's sigma points (design §7: one decoder pass over 10 latents). The
 # front (design §8) puts it beside the same encoder with 32-2,048 importance draws and IBIS and
 # SIS at 10-10,000 particles.
-extends: shapenet_cpu.yaml
+extends: ../../shapenet_cpu.yaml
 name: shapenet_cpu_posterior
 model:
   encoder_pool: max_mean

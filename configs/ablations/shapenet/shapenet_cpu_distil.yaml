@@ -5,11 +5,26 @@
 # simulator's labels the plain posterior estimator trailed the filter by 0.02-0.03 (the
 # observation model is misspecified there; docs/results.md). Information gain is the linearised
 # one (design §7: the decoder's logit linearised in z at q's mean, one decoder pass at one latent).
-extends: shapenet_cpu_posterior.yaml
+# The model, train and evaluation sections repeat shapenet_cpu_posterior.yaml's (an ablation
+# extends no other ablation) and add the distillation; tests/test_configs.py checks that the two
+# differ only there.
+extends: ../../shapenet_cpu.yaml
 name: shapenet_cpu_distil
+model:
+  encoder_pool: max_mean
+  encoder_head_widths: [128, 128]
 train:
+  objective: posterior
+  synthetic_fraction: 0.0
+  histories_per_epoch: 16384
+  history_batch_size: 64
+  history_grasps: 25
   distil_weight: 1.0
   distil_particles: 1000
   distil_histories: 4
 evaluation:
+  gnp_importance_samples: 0
   gnp_information_gain: linearised
+  front_importance_samples: [32, 128, 512, 2048]
+  particle_counts: [10, 100, 1000, 10000]
+  pf_algorithms: [ibis, sis]

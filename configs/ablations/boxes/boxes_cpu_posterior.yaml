@@ -1,9 +1,9 @@
 # boxes_cpu's data, observation model and filters, with the encoder trained as a neural posterior
 # estimator of that observation model (train.objective: posterior, docs/design.md §5), as
-# shapenet_cpu_posterior.yaml: one-pass belief, information gain under q's sigma points, and the
+# ../shapenet/shapenet_cpu_posterior.yaml: one-pass belief, information gain under q's sigma points, and the
 # front (design §8) beside it: the same encoder with 32-2,048 importance draws, IBIS and SIS at
 # 10-10,000 particles.
-extends: boxes_cpu.yaml
+extends: ../../boxes_cpu.yaml
 name: boxes_cpu_posterior
 model:
   encoder_pool: max_mean
