@@ -37,7 +37,7 @@ HASHES: dict[str, tuple[str, str]] = {
     "shapenet_cpu": ("6cb7306497ee781c", "3b4eef1fef3ef731"),
     "shapenet_cpu_200_test": ("859644359cf7bdc1", "01df06113951af32"),
     "shapenet_cpu_200_test_importance": ("56029f98aa616274", "01df06113951af32"),
-    "shapenet_cpu_distil": ("d6e1541c3b2468a7", "3b4eef1fef3ef731"),
+    "shapenet_cpu_distil": ("ad694fd78d0dc5a3", "3b4eef1fef3ef731"),
     "shapenet_cpu_dynamics": ("0fa893021bef39a1", "3b4eef1fef3ef731"),
     "shapenet_cpu_dynamics_small_t": ("3f920d1e4a6f5aee", "3b4eef1fef3ef731"),
     "shapenet_cpu_dynamics_synthetic": ("46ae4ef79c2cf000", "3b4eef1fef3ef731"),
@@ -70,7 +70,8 @@ VARIANTS: dict[str, tuple[str, set[str]]] = {
     "boxes_cpu_posterior_seed1": ("boxes_cpu_posterior", {"name", "seed", "families"}),
     "shapenet_cpu_posterior_seed1": ("shapenet_cpu_posterior", {"name", "seed", "families"}),
     "shapenet_cpu_distil": ("shapenet_cpu_posterior", {"name", "train.distil_weight", "train.distil_particles",
-                                                       "train.distil_histories", "evaluation.gnp_information_gain"}),
+                                                       "train.distil_histories", "train.epochs", "train.patience",
+                                                       "evaluation.gnp_information_gain"}),
 }
 """Ablations that repeat another ablation's settings (an ablation extends no ablation) and must
 differ from it only in these fields (dotted; a group covers its fields): an edit to the one that
