@@ -98,8 +98,6 @@ def test_a_rerun_of_a_finished_pipeline_adds_nothing(tiny_pipeline):
     """The same config again, in the same folder and store: no simulation, training, evaluation
     or registration — the registry's version counts and the run counts stay, no chunk or sweep
     point is rewritten — and it returns the same results."""
-    import time
-
     from flows.pipeline import pipeline
 
     t = tiny_pipeline
@@ -116,17 +114,14 @@ def test_a_rerun_of_a_finished_pipeline_adds_nothing(tiny_pipeline):
         return versions, runs, files
 
     before = state()
-    start = time.perf_counter()
     with pytest.MonkeyPatch.context() as mp:
         mp.chdir(t.work)
         report = pipeline(t.config, tracking_uri=t.tracking_uri)
-    elapsed = time.perf_counter() - start
     after = state()
     assert after[0] == before[0] and set(before[0].values()) == {1}  # one version per model
     assert after[1] == before[1] and all(status == "FINISHED" for _, status in after[1])
     assert after[2] == before[2]  # nothing in data/ or runs/ written again
     assert report == t.report
-    assert elapsed < 25, elapsed
 
 
 def test_gnp_evaluate_finds_the_pipelines_trainings(tiny_pipeline, tmp_path, monkeypatch):

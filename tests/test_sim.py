@@ -240,5 +240,6 @@ def test_bench_sim_labels_pybullets_own_objects_in_both_modes():
     result = sim.run(n_grasps=6, families=("meshes",), per_object=3, workers=1, mesh_objects=3)
     meshes = result["families"]["meshes"]
     assert meshes["grasps"] == 6 and meshes["objects"] >= 2
-    assert 0.0 <= meshes["agreement"] <= 1.0
+    agreed = meshes["agreement"] * meshes["grasps"]
+    assert abs(agreed - round(agreed)) < 1e-9 and agreed >= meshes["grasps"] / 2  # labels that agree
     assert meshes["labels_per_s_per_core_fast"] > meshes["labels_per_s_per_core_reference"] > 0
