@@ -7,10 +7,12 @@ reduction of the weighted particle posterior, from one likelihood call for the w
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from torch import Tensor
 
 from gnp.inference.particle_filter import ParticleFilter
@@ -32,16 +34,24 @@ HERMITE_NODES = 32
 """Gauss-Hermite nodes of `logit_gaussian_mutual_information`."""
 
 
-def logit_gaussian_mutual_information(mean: Tensor, var: Tensor, nodes: int = HERMITE_NODES) -> Tensor:
-    """I(y; f) (nats) of y ~ Bernoulli(σ(f)) with a Gaussian logit f ~ N(mean, var), elementwise:
-    H[E σ(f)] − E H[σ(f)], both expectations by Gauss-Hermite quadrature in one dimension
-    (`nodes` points: a few elementwise operations per candidate, whatever the latent's size)."""
+@functools.cache
+def _standard_normal_quadrature(nodes: int, dtype: torch.dtype) -> tuple[Tensor, Tensor]:
+    """Gauss-Hermite nodes and weights for E f(x), x ~ N(0, 1), computed once per size and dtype."""
     x, w = np.polynomial.hermite.hermgauss(nodes)
-    x = torch.as_tensor(x * math.sqrt(2.0))
-    w = torch.as_tensor(w / math.sqrt(math.pi))
-    mean, var = mean.to(torch.float64), var.to(torch.float64)
-    p = torch.sigmoid(mean.unsqueeze(-1) + var.sqrt().unsqueeze(-1) * x)
-    return binary_entropy(p @ w) - binary_entropy(p) @ w
+    return (torch.as_tensor(x * math.sqrt(2.0), dtype=dtype),
+            torch.as_tensor(w / math.sqrt(math.pi), dtype=dtype))
+
+
+def logit_gaussian_mutual_information(mean: Tensor, var: Tensor, nodes: int = HERMITE_NODES) -> Tensor:
+    """I(y; f) (nats, float64) of y ~ Bernoulli(σ(f)) with a Gaussian logit f ~ N(mean, var),
+    elementwise: H[E σ(f)] − E H[σ(f)], both expectations by Gauss-Hermite quadrature in one
+    dimension (`nodes` points), in `mean`'s dtype; H[σ(f)] = softplus(f) − f σ(f) from the logit.
+    A few elementwise operations per candidate, whatever the latent's size."""
+    x, w = _standard_normal_quadrature(nodes, mean.dtype)
+    f = mean.unsqueeze(-1) + var.sqrt().unsqueeze(-1) * x
+    p = torch.sigmoid(f)
+    expected = (F.softplus(f) - f * p) @ w
+    return (binary_entropy(p @ w) - expected).to(torch.float64)
 
 
 @torch.no_grad()

@@ -13,7 +13,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from gnp.models.components.pointnet import mlp, run_mlp
+from gnp.models.components.pointnet import _plan, mlp, run_mlp
 
 MAX_ELEMENTS = 1 << 20
 """Largest hidden activation (leading × S-chunk × n × width) `logits` builds at once: 4 MiB fp32
@@ -60,16 +60,17 @@ class Decoder(nn.Module):
         """The logit of each grasp `h [n, H]` at one latent `z [d]`, and its gradient in z,
         `([n], [n, d])`: the network is piecewise linear (ReLU), so the gradient is the product
         of the layers' weights through the units active at z, one matrix product per layer."""
-        pre = [h + self.latent_layer.weight @ z]
-        layers = [m for m in self.rest if isinstance(m, nn.Linear)]
-        for layer in layers[:-1]:
-            pre.append(F.linear(torch.relu(pre[-1]), layer.weight, layer.bias))
-        out = layers[-1]
-        logit = torch.relu(pre[-1]) @ out.weight[0] + out.bias[0]
-        grad = out.weight[0] * (pre[-1] > 0)
-        for layer, a in zip(reversed(layers[:-1]), reversed(pre[:-1])):
-            grad = (grad @ layer.weight) * (a > 0)
-        return logit, grad @ self.latent_layer.weight
+        latent = self.latent_layer.weight
+        layers = [(w, b) for w, b in _plan(self.rest) if w is not None]
+        pre = [h + F.linear(z, latent)]
+        for weight, bias in layers[:-1]:
+            pre.append(F.linear(torch.relu(pre[-1]), weight, bias))
+        w_out, b_out = layers[-1]
+        logit = F.linear(torch.relu(pre[-1]), w_out, b_out).squeeze(-1)
+        grad = torch.where(pre[-1] > 0, w_out, 0.0)
+        for (weight, _), a in zip(reversed(layers[:-1]), reversed(pre[:-1])):
+            grad = torch.where(a > 0, grad @ weight, 0.0)
+        return logit, grad @ latent
 
     def _rest(self, hidden: Tensor) -> Tensor:
         """The layers after the first, `[..., H] -> [...]`; the one-unit output layer as a
