@@ -90,7 +90,7 @@ class AmortizedBelief(Belief):
 
     def update(self, grasps: Tensor, labels: Tensor) -> None:
         n = self.validate(grasps)
-        labels = check_labels(labels, n).to(grasps.dtype)
+        labels = check_labels(labels, n, grasps.dtype)
         with torch.inference_mode():
             new = self.model.pool(self.model.point_features(grasps, labels))
             if self.pooled is not None:

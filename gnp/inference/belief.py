@@ -87,15 +87,15 @@ class Belief(ABC):
         """Forget every observation and return to the initial (prior) belief."""
 
 
-def check_labels(labels: Tensor, n: int) -> Tensor:
-    """`labels` as a float64 tensor `[n]`; ValueError naming values outside {0, 1}, or bad shape."""
+def check_labels(labels: Tensor, n: int, dtype: torch.dtype = torch.float64) -> Tensor:
+    """`labels` as a `dtype` tensor `[n]`; ValueError naming values outside {0, 1}, or bad shape."""
     try:
         labels = torch.as_tensor(labels)
     except (TypeError, ValueError, RuntimeError) as err:
         raise ValueError(f"labels must be a tensor of 0/1, got {type(labels).__name__}") from err
     if labels.dim() != 1 or labels.shape[0] != n:
         raise ValueError(f"labels must have shape [{n}] (one per grasp), got {list(labels.shape)}")
-    labels = labels.to(torch.float64)
+    labels = labels.to(dtype)
     values = labels.tolist()  # a Python check: a belief update is a handful of grasps
     bad = {v for v in values if v != 0 and v != 1}
     if bad:

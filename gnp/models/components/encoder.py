@@ -15,6 +15,7 @@ one state for D and M·2 per-grasp features (`extend`), not 2M re-encodings of t
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import get_args
 
@@ -122,8 +123,8 @@ class Encoder(nn.Module):
         N(0, I). A set is empty when its max is -inf (then every feature's is, so the first
         decides) or its count is 0. A single state that is not empty (a belief's, after a
         grasp) skips the masks: the few-row path of an update."""
-        if pooled.dim() == 1 and not self._is_empty(pooled):
-            mu, raw = run_mlp(self.head_mlp, self._head_input(pooled)).chunk(2, dim=-1)
+        if pooled.dim() == 1 and (x := self._head_input(pooled)) is not None:
+            mu, raw = run_mlp(self.head_mlp, x).chunk(2, dim=-1)
             return mu, SIGMA_MIN + F.softplus(raw)
         if self._sum:
             f = self.feature_dim
@@ -138,18 +139,18 @@ class Encoder(nn.Module):
         mu, raw = run_mlp(self.head_mlp, x).chunk(2, dim=-1)
         return mu.masked_fill(empty, 0.0), (SIGMA_MIN + F.softplus(raw)).masked_fill(empty, 1.0)
 
-    def _is_empty(self, state: Tensor) -> bool:
-        """Whether one state `[S]` is the empty set's."""
-        return float(state[-1]) == 0 if self._sum else bool(torch.isneginf(state[0]))
-
-    def _head_input(self, state: Tensor) -> Tensor:
-        """The head's input from a non-empty state: the max, the mean and log(1 + n)."""
+    def _head_input(self, state: Tensor) -> Tensor | None:
+        """The head's input from one state `[S]` (the max, the mean and log(1 + n)), read with
+        one Python number; None for the empty set's."""
         if not self._sum:
-            return state
+            return None if bool(torch.isneginf(state[0])) else state
+        count = float(state[-1])
+        if count == 0:
+            return None
         f = self.feature_dim
-        count = state[..., -1:]
-        parts = [state[..., :f]] if self._max else []
-        return torch.cat([*parts, state[..., -1 - f:-1] / count, torch.log1p(count)], dim=-1)
+        parts = [state[:f]] if self._max else []
+        return torch.cat([*parts, state[-1 - f:-1] * (1.0 / count),
+                          state.new_full((1,), math.log1p(count))])
 
     def posterior(
         self, grasp_emb: Tensor, labels: Tensor, mask: Tensor | None = None
