@@ -374,3 +374,19 @@ def test_bad_configuration_is_rejected():
         AmortizedBelief(ToyGNP(), refine_steps=-1)
     with pytest.raises(ValueError, match="importance_samples"):
         AmortizedBelief(ToyGNP(), importance_samples=-1)
+
+
+@pytest.mark.parametrize("pool", ["max", "mean", "max_mean"])
+def test_encoder_head_of_one_state_is_the_batched_heads(pool: str) -> None:
+    """A single state (a belief's, read without masks) gives the head of that state in a batch,
+    and the empty set's state still gives N(0, I)."""
+    from gnp.models.components.encoder import Encoder
+
+    torch.manual_seed(0)
+    encoder = Encoder(7, (16, 8), (8,), 5, pool)
+    state = encoder.pool(torch.randn(4, 8))
+    for one, batched in zip(encoder.head(state), encoder.head(state[None]), strict=True):
+        torch.testing.assert_close(one, batched[0])
+    empty = encoder.pool(torch.zeros(0, 8))
+    mu, sigma = encoder.head(empty)
+    assert torch.equal(mu, torch.zeros(5)) and torch.equal(sigma, torch.ones(5))
