@@ -30,6 +30,8 @@ HASHES: dict[str, tuple[str, str]] = {
     "boxes_cpu_dynamics_synthetic": ("a6b42e399b1e78b3", "5376073e21c3f144"),
     "boxes_cpu_dynamics_synthetic_frozen_512": ("b210574e04a5ab8a", "5376073e21c3f144"),
     "boxes_cpu_dynamics_synthetic_frozen_small_t": ("8ac67aa3ec3ea2d0", "5376073e21c3f144"),
+    "boxes_cpu_distil": ("cfa03acd719d1ca6", "5376073e21c3f144"),
+    "boxes_cpu_distil_seed1": ("bd23ac7741da50ab", "0f6ef537239fdaa9"),
     "boxes_cpu_elbo": ("1cf4eabedacd24b4", "5376073e21c3f144"),
     "boxes_cpu_posterior": ("ef9b86ac2590e282", "5376073e21c3f144"),
     "boxes_cpu_posterior_seed1": ("775b085913e524a0", "0f6ef537239fdaa9"),
@@ -38,6 +40,7 @@ HASHES: dict[str, tuple[str, str]] = {
     "shapenet_cpu_200_test": ("859644359cf7bdc1", "01df06113951af32"),
     "shapenet_cpu_200_test_importance": ("56029f98aa616274", "01df06113951af32"),
     "shapenet_cpu_distil": ("ad694fd78d0dc5a3", "3b4eef1fef3ef731"),
+    "shapenet_cpu_distil_seed1": ("e95312ffe48dfef7", "3e95911078ba78e1"),
     "shapenet_cpu_dynamics": ("0fa893021bef39a1", "3b4eef1fef3ef731"),
     "shapenet_cpu_dynamics_small_t": ("3f920d1e4a6f5aee", "3b4eef1fef3ef731"),
     "shapenet_cpu_dynamics_synthetic": ("46ae4ef79c2cf000", "3b4eef1fef3ef731"),
@@ -72,6 +75,11 @@ VARIANTS: dict[str, tuple[str, set[str]]] = {
     "shapenet_cpu_distil": ("shapenet_cpu_posterior", {"name", "train.distil_weight", "train.distil_particles",
                                                        "train.distil_histories", "train.epochs", "train.patience",
                                                        "evaluation.gnp_information_gain"}),
+    "shapenet_cpu_distil_seed1": ("shapenet_cpu_distil", {"name", "seed", "families"}),
+    "boxes_cpu_distil": ("boxes_cpu_posterior", {"name", "train.distil_weight", "train.distil_particles",
+                                                 "train.distil_histories", "train.epochs", "train.patience",
+                                                 "evaluation.gnp_information_gain"}),
+    "boxes_cpu_distil_seed1": ("boxes_cpu_distil", {"name", "seed", "families"}),
 }
 """Ablations that repeat another ablation's settings (an ablation extends no ablation) and must
 differ from it only in these fields (dotted; a group covers its fields): an edit to the one that
