@@ -62,8 +62,10 @@ HASHES: dict[str, tuple[str, str]] = {
     "shapenet_style": ("5d8c45b0d0307c31", "0242279dd4ca13df"),
     "smoke": ("b50942d233eb1246", "bd1261c83c1e5525"),
 }
-"""Measured before configs/ was regrouped (commit ed23528, flat files with `extends` chains):
-the regrouping changed no config's meaning. A change here is a new experiment: give it a new name."""
+"""Measured before configs/ was regrouped (commit ed23528, flat files with `extends` chains), so
+the regrouping changed no config's meaning; configs added or changed since carry their hash at
+that commit (shapenet_cpu_distil: 8 histories, 40 epochs). A change here is a new experiment:
+give it a new name."""
 
 
 USER_CONFIGS = {"smoke", "boxes_cpu", "shapenet_cpu", "boxes", "shapenet_style", "cluster_example"}
