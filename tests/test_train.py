@@ -457,6 +457,8 @@ def test_distilled_filter_targets_are_the_filters_posteriors_on_real_histories(
     result = train(cfg, dataset[0], "gnp", tracking_uri=uri)
     history = mlflow.MlflowClient(uri).get_metric_history(result.run_id, "train/distil")
     assert len(history) == 1 and torch.isfinite(torch.tensor(history[0].value))
+    fit = mlflow.MlflowClient(uri).get_run(result.run_id).data.metrics
+    assert fit["probe/fit_z2_t5"] >= 0 and fit["probe/fit_sd_ratio_t5"] > 0  # held-out fit to the filter
     targets = FilterTargets(**torch.load(Path(result.best_checkpoint).parents[1] / TARGETS_FILE))
     objects = GraspDataset(dataset[0], "train", ("train",), ("boxes",))
     assert len(targets) == 2 * len(objects) and targets.mean.shape == (len(targets), 6, DYNAMICS_DIM)
@@ -493,3 +495,25 @@ def test_distil_loss_is_the_cross_entropy_from_the_filters_gaussian() -> None:
         torch.testing.assert_close(distil_loss(gnp, grasps, labels, mean, torch.zeros_like(var)), exact)
         spread = (var / (2 * sigma**2)).sum(-1).mean()
         torch.testing.assert_close(distil_loss(gnp, grasps, labels, mean, var), exact + spread)
+
+
+def test_posterior_fit_is_zero_error_and_unit_spread_against_q_itself() -> None:
+    """`posterior_fit` against targets that are q's own moments: z² 0 and σ ratio 1 at every
+    step; against a filter with twice q's σ and mean one filter-σ away: z² 1, ratio ½."""
+    from gnp.evaluation.posterior_fit import posterior_fit
+    from gnp.models.distil import FilterTargets
+    from gnp.models.gnp import GNP
+    from gnp.models.histories import prefix_states
+
+    torch.manual_seed(0)
+    gnp = GNP(ModelConfig(**SMALL_MODEL, encoder_pool="max_mean")).eval()
+    grasps, labels = torch.randn(3, 6, gnp.embedder.embedding_dim), (torch.rand(3, 6) > 0.5).float()
+    enc = gnp.encoder
+    with torch.no_grad():
+        mu, sigma = enc.head(prefix_states(enc, enc.point_features(grasps, labels)))
+    d = DYNAMICS_DIM
+    exact = posterior_fit(gnp, FilterTargets(grasps, labels, mu[..., :d], sigma[..., :d] ** 2), (1, 5))
+    assert exact == pytest.approx({"fit_z2_t1": 0, "fit_sd_ratio_t1": 1, "fit_z2_t5": 0, "fit_sd_ratio_t5": 1})
+    wide = 2 * sigma[..., :d]
+    off = posterior_fit(gnp, FilterTargets(grasps, labels, mu[..., :d] + wide, wide**2), (5, 25))
+    assert off == pytest.approx({"fit_z2_t5": 1, "fit_sd_ratio_t5": 0.5})

@@ -3,7 +3,8 @@
 `train` reads top to bottom as the steps of a training: check the dataset against the config,
 find the training's folder and the checkpoint to resume from, continue or start its MLflow run
 (`train_run`), fit (`trainer`; on several devices one process per rank, `launch`), evaluate the
-best checkpoint on the held-out grasps (`metrics`, and the latent probe on the test objects), and
+best checkpoint on the held-out grasps (`metrics`, the latent probe on the test objects and, for
+the posterior objective, its fit to the filter there: `gnp.evaluation.posterior_fit`), and
 log and register the model (`export`, `train_run`). A finished training found again is returned
 as it is: nothing is trained, evaluated or registered.
 """
@@ -25,9 +26,13 @@ from lightning.pytorch.callbacks import Callback
 from gnp import tracking
 from gnp.config import Config, ConfigError
 from gnp.data.dataset import GraspDataset
+from gnp.evaluation.posterior_fit import posterior_fit
 from gnp.evaluation.probe import latent_probe
 from gnp.models import registry, train_run
 from gnp.models.datamodule import check_compatible
+from gnp.models.distil import filter_targets
+from gnp.models.gnp import GNP
+from gnp.models.histories import HistoriesDataModule
 from gnp.models.identity import CHECKPOINTS, FINISHED_FILE, KINDS, RUN_ID_FILE, Kind, default_out
 from gnp.models.launch import launch
 from gnp.models.metrics import EVAL_CONTEXTS, evaluate_gnp, evaluate_observation
@@ -57,6 +62,22 @@ class TrainResult:
     """The latent probe on the dataset's test objects (`gnp.evaluation.probe`); empty without any."""
     reused: bool = False
     """A finished, registered training found again: nothing was trained, evaluated or registered."""
+
+
+FIT_HISTORIES = 2
+"""Histories per test object on which a posterior-objective GNP's fit to the filter is measured."""
+
+
+def held_out_posterior_fit(cfg: Config, model: GNP, data: HistoriesDataModule,
+                           objects: GraspDataset) -> dict[str, float]:
+    """The fit of a posterior-objective GNP to the filter (`gnp.evaluation.posterior_fit`) on
+    `FIT_HISTORIES` histories of `train.history_grasps` of each test object's evaluation grasps, the
+    filter as the distilled one (`train.distil_particles`); empty without test objects."""
+    if not len(objects):
+        return {}
+    targets = filter_targets(model, data.observation, objects, data.stats, cfg.train.history_grasps,
+                             FIT_HISTORIES, cfg.train.distil_particles, cfg.seed)
+    return posterior_fit(model, targets)
 
 
 def _family(cfg: Config, family: str | None) -> str:
@@ -162,6 +183,8 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
         test = GraspDataset(root, "test", ("eval",), (family,))
         if len(test):
             probe = latent_probe(trained, data.train_set, test)
+        if isinstance(data, HistoriesDataModule) and data.observation is not None:
+            probe |= held_out_posterior_fit(cfg, trained, data, test)
     else:
         evaluation = evaluate_observation(trained, batches)
 

@@ -1,0 +1,39 @@
+"""How near the encoder's posterior is to the particle filter's on real histories (docs/design.md §5).
+
+The posterior objective and the distilled filter fit q(θ | D_t) to the filter's posterior under the
+same observation model; this measures that fit after t grasps of histories the encoder did not
+train on: z², the mean over the dynamics of the squared error of q's mean in units of the
+filter's posterior σ, and the median ratio of q's σ to the filter's (1 = the same spread). A
+trained posterior estimator that is accurate has z² well below 1 and ratios near 1 at every t;
+its AP gap to the filter follows (the filter's moment-matched Gaussian predicts as its particles).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+
+from gnp.models.distil import FilterTargets
+from gnp.models.gnp import GNP
+from gnp.models.histories import prefix_states
+
+FIT_STEPS = (1, 5, 10, 25)
+"""Grasps after which `posterior_fit` reports the fit."""
+
+
+@torch.no_grad()
+def posterior_fit(model: GNP, targets: FilterTargets, steps: Sequence[int] = FIT_STEPS) -> dict[str, float]:
+    """`fit_z2_tT` and `fit_sd_ratio_tT` for each T in `steps` (up to the histories' length) of
+    q's posterior against the filter's (`targets`, standardised as the latent)."""
+    enc = model.eval().encoder
+    mu, sigma = enc.head(prefix_states(enc, enc.point_features(targets.grasps, targets.labels)))
+    d = targets.mean.shape[-1]
+    z2 = ((mu[..., :d] - targets.mean) ** 2 / targets.var).mean(-1)
+    ratio = (sigma[..., :d] / targets.var.sqrt()).mean(-1)
+    out = {}
+    for t in steps:
+        if t <= targets.mean.shape[1]:
+            out[f"fit_z2_t{t}"] = float(z2[:, t - 1].mean())
+            out[f"fit_sd_ratio_t{t}"] = float(ratio[:, t - 1].median())
+    return out
