@@ -190,21 +190,25 @@ class HistoriesDataModule(GraspDataModule):
         self.model, self.observation, self.stats = model, observation, stats
         self.geometries = embed_geometries(model, self.train_set, stats)
 
-    def filter_targets(self, folder: Path) -> FilterTargets | None:
+    def filter_targets(self, folder: Path | None) -> FilterTargets | None:
         """The distilled filter's targets (None when `train.distil_weight` is 0), read from
-        `folder` or computed there."""
+        `folder` or computed and kept there (not kept without a folder)."""
         cfg = self.config
         if cfg.distil_weight == 0:
             return None
-        return cached_filter_targets(folder / TARGETS_FILE, lambda: filter_targets(
-            self.model, self.observation, self.train_set, self.stats, cfg.history_grasps,
-            cfg.distil_histories, cfg.distil_particles, self.seed))
+
+        def compute() -> FilterTargets:
+            return filter_targets(self.model, self.observation, self.train_set, self.stats,
+                                  cfg.history_grasps, cfg.distil_histories, cfg.distil_particles,
+                                  self.seed)
+
+        return compute() if folder is None else cached_filter_targets(folder / TARGETS_FILE, compute)
 
     def train_dataloader(self) -> DataLoader:
         if self.geometries is None:
             raise RuntimeError("HistoriesDataModule: call attach(model, stats) before training")
         cfg = self.config
-        folder = Path(self.trainer.default_root_dir) if self.trainer is not None else Path(".")
+        folder = Path(self.trainer.default_root_dir) if self.trainer is not None else None
         collate = HistoryBatch(self.geometries, cfg.history_grasps, self.seed,
                                self.filter_targets(folder))
         return DataLoader(_Draws(len(self.geometries), cfg.histories_per_epoch),
