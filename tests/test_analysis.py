@@ -53,11 +53,30 @@ def test_step_metrics_from_mlflow_match_the_flow_table(two_sweeps):
     assert len(merged) == len(flow) == len(s.metrics)
     for name in STEP_METRICS:
         pd.testing.assert_series_equal(merged[f"{name}_flow"], merged[f"{name}_mlflow"], check_names=False)
-    for name in ("belief", "method", "strategy", "n_particles", "replay"):
+    for name in ("belief", "strategy", "n_particles", "replay"):
         assert (merged[f"{name}_flow"] == merged[f"{name}_mlflow"]).all(), name
+    assert not {"method", "pf_method"} & (set(flow) | set(s.metrics) | set(s.points) | set(s.timings))
     assert set(s.timings["key"]) == set(flow["key"])
     assert list(s.demo["block"]) == ["block 1", "block 2"]
     assert s.n_objects == 2
+
+
+def test_step_metrics_read_evaluate_runs_logged_under_the_old_names():
+    """A sweep logged before the rename (params `method`, `pf_method`) reads under the current names."""
+    from types import SimpleNamespace as NS
+
+    def run(run_id, **params):
+        base = {"family": "boxes", "strategy": "ig", "planner": "mc", "replay": "True"}
+        return NS(info=NS(run_id=run_id), data=NS(params=base | params, tags={}, metrics={"ap_median": 0.5}))
+
+    old = [run("a", point="pf-sis-10-replay", method="pf", n_particles="10", pf_method="sis"),
+           run("b", point="gnp-ig", method="gnp", n_particles="0", pf_method=""),
+           run("c", point="gnp-random", belief="gnp", n_particles="0", pf_algorithm="")]  # a new one beside
+    history = NS(get_metric_history=lambda run_id, name: [NS(step=3, value=0.5)])
+    table = runs.step_metrics(history, old)
+    assert not {"method", "pf_method"} & set(table)
+    assert table[["key", "belief", "pf_algorithm"]].values.tolist() == [
+        ["gnp-ig", "gnp", ""], ["gnp-random", "gnp", ""], ["pf-sis-10-replay", "pf", "sis"]]
 
 
 def test_experiment_has_training_history_and_dataset(two_sweeps):

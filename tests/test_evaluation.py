@@ -10,11 +10,11 @@ import pandas as pd
 import pytest
 
 from gnp.config import Config
-from gnp.evaluation.names import STEP_METRICS, current_names, point_params
+from gnp.evaluation.names import OLD_NAMES, STEP_METRICS, current_names, point_params
 from gnp.evaluation.parity import COLUMNS as PARITY_COLUMNS
 from gnp.evaluation.parity import bootstrap_gaps, parity_table
 from gnp.evaluation.runner import Point, aggregate
-from gnp.evaluation.sweep import metrics_table, points, sweep_id, timing_table
+from gnp.evaluation.sweep import SweepStore, metrics_table, points, sweep_id, timing_table
 from gnp.models.registry import FamilyModels
 
 CONFIG = {"name": "identity", "families": [{"name": "boxes", "train_geometries": 2, "test_geometries": 2}],
@@ -136,33 +136,43 @@ def test_aggregate_gives_ap_quartiles_and_mean_rates_per_scored_step():
         aggregate(table, "greedy")
 
 
-def test_sweep_tables_and_params_carry_the_current_and_the_old_names():
+def test_sweep_tables_and_params_carry_only_the_current_names(tmp_path):
     gnp, pf = Point("gnp", "ig"), Point("pf", "ig", 10, "sis", replay=True)
     records = per_object().assign(update_wall_s=0.01, update_cpu_s=0.02)
     results = {("boxes", gnp): records, ("boxes", pf): records}
     metrics = metrics_table(results, ("mc",))
-    assert (metrics["belief"] == metrics["method"]).all() and set(metrics["belief"]) == {"gnp", "pf"}
-    assert (metrics["pf_algorithm"] == metrics["pf_method"]).all()
     timings = timing_table(results)
+    assert set(metrics["belief"]) == {"gnp", "pf"}
     assert timings[["key", "belief", "pf_algorithm"]].values.tolist() == [
         ["gnp-ig", "gnp", "ibis"], ["pf-sis-10-replay", "pf", "sis"]]
     assert point_params("boxes", pf, "mc") == {
-        "method": "pf", "strategy": "ig", "n_particles": "10", "pf_method": "sis", "replay": "True",
-        "planner": "mc", "family": "boxes", "point": "pf-sis-10-replay", "belief": "pf",
-        "pf_algorithm": "sis"}
+        "belief": "pf", "strategy": "ig", "n_particles": "10", "pf_algorithm": "sis", "replay": "True",
+        "planner": "mc", "family": "boxes", "point": "pf-sis-10-replay"}
     params = point_params("boxes", gnp, "ml")
-    assert (params["belief"], params["method"], params["pf_algorithm"], params["pf_method"]) == (
-        "gnp", "gnp", "", "")
+    assert (params["belief"], params["pf_algorithm"]) == ("gnp", "")
+    store = SweepStore(tmp_path)
+    written = [pd.read_csv(store.write_table(name, table))
+               for name, table in {"step_metrics.csv": metrics, "timings.csv": timings}.items()]
+    for columns in (*map(set, written), set(point_params("boxes", pf, "mc")), set(params)):
+        assert {"belief", "pf_algorithm"} <= columns and not set(OLD_NAMES) & columns, \
+            "new sweeps write only the current names"
 
 
-def test_current_names_fill_in_what_older_sweeps_logged_under_the_old_names():
+def test_current_names_read_what_older_sweeps_logged_under_the_old_names(tmp_path):
     old = pd.DataFrame({"key": ["gnp-ig", "pf-sis-10-replay"], "method": ["gnp", "pf"],
                         "pf_method": ["", "sis"]})
-    assert current_names(old)[["belief", "pf_algorithm"]].values.tolist() == [["gnp", ""], ["pf", "sis"]]
-    assert "belief" not in old, "the table given is left as it was"
-    resumed = old.assign(belief=[None, "pf"], pf_algorithm=[None, "sis"])  # one run logged after
-    assert current_names(resumed)["belief"].tolist() == ["gnp", "pf"]
+    current = current_names(old)
+    assert current.columns.tolist() == ["key", "belief", "pf_algorithm"], "the old names are dropped"
+    assert current.values.tolist() == [["gnp-ig", "gnp", ""], ["pf-sis-10-replay", "pf", "sis"]]
+    assert "belief" in current and "belief" not in old, "the table given is left as it was"
+    both = old.assign(belief=[None, "pf"], pf_algorithm=[None, "sis"])  # a sweep that wrote both
+    assert current_names(both)[["belief", "pf_algorithm"]].values.tolist() == [["gnp", ""], ["pf", "sis"]]
     assert current_names(pd.DataFrame({"key": []})).columns.tolist() == ["key"]
+    old.assign(n_particles=[0, 10]).to_csv(tmp_path / "timings.csv", index=False)  # a sweep before the rename
+    loaded = SweepStore(tmp_path).read_table("timings.csv")
+    assert loaded[["key", "belief", "pf_algorithm"]].fillna("").values.tolist() == [
+        ["gnp-ig", "gnp", ""], ["pf-sis-10-replay", "pf", "sis"]]
+    assert not set(OLD_NAMES) & set(loaded)
 
 
 def paired_records(ap: np.ndarray, scored: bool = True) -> pd.DataFrame:

@@ -53,9 +53,8 @@ def test_evaluate_runs_carry_spec_params_and_step_metrics(pipeline_run):
     for run in runs("evaluate"):
         assert run.data.tags["mlflow.parentRunId"] == parent
         params = run.data.params
-        assert {"belief", "method", "strategy", "n_particles", "pf_algorithm", "pf_method", "planner",
-                "family"} <= set(params)
-        assert params["belief"] == params["method"] and params["pf_algorithm"] == params["pf_method"]
+        assert {"belief", "strategy", "n_particles", "pf_algorithm", "planner", "family"} <= set(params)
+        assert not {"method", "pf_method"} & set(params), "the old names are no longer logged"
         assert params["belief"] in {"gnp", "pf"} and params["planner"] in {"mc", "ml"}
         assert set(STEP_METRICS) - {"minforce_regret"} <= set(run.data.metrics)
         steps = [m.step for m in client.get_metric_history(run.info.run_id, "ap_median")]

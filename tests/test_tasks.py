@@ -321,7 +321,7 @@ def test_log_points_makes_timed_child_runs_once(cfg: Config, evaluated, sweep_ro
         assert (run.info.start_time, run.info.end_time) == (round(start * 1000), round(end * 1000))
         assert [d.dataset.name for d in run.inputs.dataset_inputs] == [dataset[0].name]
         gnp = run.data.params["belief"] == "gnp"
-        assert run.data.params["method"] == run.data.params["belief"]  # the old name, still logged
+        assert not {"method", "pf_method"} & set(run.data.params), "only the current names are logged"
         assert run.data.tags["gnp.model"] == (models.gnp if gnp else models.observation)
         assert [m.model_id for m in run.inputs.model_inputs] == [
             models.gnp_model_id if gnp else models.observation_model_id]

@@ -183,28 +183,35 @@ def _n_objects(c: mlflow.MlflowClient, run_id: str) -> int | None:
 
 
 def step_metrics(c: mlflow.MlflowClient, runs: list[Run]) -> pd.DataFrame:
-    """The step-metric table of `evaluate` runs, rebuilt from their metric histories."""
+    """The step-metric table of `evaluate` runs, rebuilt from their metric histories (their params
+    under the current names, `current_names`, whichever names they were logged under)."""
+    params = current_names(pd.DataFrame([r.data.params for r in runs], index=range(len(runs))))
     rows: dict[tuple[str, int], dict] = {}
-    for run in runs:
-        p = run.data.params
-        point = {"family": p["family"], "key": p.get("point", run.data.tags.get(MLFLOW_RUN_NAME, "")),
-                 "planner": p["planner"], "method": p["method"], "strategy": p["strategy"],
-                 "n_particles": int(p["n_particles"]), "pf_method": p.get("pf_method", ""),
-                 "replay": p.get("replay") == "True", "belief": p.get("belief"),
-                 "pf_algorithm": p.get("pf_algorithm")}
+    for run, (_, p) in zip(runs, params.iterrows(), strict=True):
+        point = {"family": p["family"], "key": _present(p, "point", run.data.tags.get(MLFLOW_RUN_NAME, "")),
+                 "planner": p["planner"], "belief": p["belief"], "strategy": p["strategy"],
+                 "n_particles": int(p["n_particles"]), "pf_algorithm": _present(p, "pf_algorithm", ""),
+                 "replay": p.get("replay") == "True"}
         for name in STEP_METRICS:
             if name not in run.data.metrics:
                 continue
             for m in c.get_metric_history(run.info.run_id, name):
                 rows.setdefault((run.info.run_id, m.step), {"step": m.step, **point})[name] = m.value
-    columns = ["step", "family", "key", "planner", "method", "strategy", "n_particles", "pf_method",
-               "replay", *STEP_METRICS, "belief", "pf_algorithm"]
-    table = current_names(pd.DataFrame(list(rows.values()), columns=columns))
+    columns = ["step", "family", "key", "planner", "belief", "strategy", "n_particles", "pf_algorithm",
+               "replay", *STEP_METRICS]
+    table = pd.DataFrame(list(rows.values()), columns=columns)
     return table.sort_values(["family", "key", "planner", "step"], ignore_index=True)
 
 
+def _present(params: pd.Series, name: str, default: str) -> str:
+    """Param `name` of one run, or `default` where the run did not log it."""
+    value = params.get(name)
+    return default if value is None or pd.isna(value) else value
+
+
 def load_sweep(name: str, tracking_uri: str | None = None, sweep: str | None = None) -> Sweep:
-    """A sweep of experiment `name` (default: the newest finished one; or by sweep or run id)."""
+    """A sweep of experiment `name` (default: the newest finished one; or by sweep or run id), its
+    params and tables under the current names (`current_names`)."""
     c = client(tracking_uri)
     exp_id = experiment_id(c, name)
     run = _pick_sweep(c, exp_id, name, sweep)
@@ -215,9 +222,9 @@ def load_sweep(name: str, tracking_uri: str | None = None, sweep: str | None = N
                             **r.data.params} for r in children]).sort_values("run_name", ignore_index=True)
     timings = _artifact_csv(c, run.info.run_id, "timings.csv")
     if timings is None:
-        timings = pd.DataFrame(columns=["family", "key", "method", "n_particles", "pf_method", "updates",
+        timings = pd.DataFrame(columns=["family", "key", "belief", "n_particles", "pf_algorithm", "updates",
                                         "update_wall_mean", "update_wall_std", "update_cpu_mean",
-                                        "update_cpu_std", "belief", "pf_algorithm"])
+                                        "update_cpu_std"])
     return Sweep(experiment=name, run=run, metrics=step_metrics(c, children), timings=current_names(timings),
                  points=current_names(points),
                  demo=_artifact_csv(c, run.info.run_id, "fig10_demo.csv"),

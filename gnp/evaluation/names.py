@@ -19,20 +19,20 @@ STEP_METRICS = ("ap_median", "ap_q25", "ap_q75", "success_f20", "success_f15", "
 """What `gnp.evaluation.runner.aggregate` gives per step, point and planner: the metrics of the
 `evaluate` runs and columns of `step_metrics.csv`."""
 
-RENAMED = {"belief": "method", "pf_algorithm": "pf_method"}
-"""Current name → the name sweeps used before it, for a point's belief (gnp, pf) and its
-particle-filter algorithm (sis, ibis). Sweeps write both; readers take either (`current_names`)."""
+OLD_NAMES = {"method": "belief", "pf_method": "pf_algorithm"}
+"""The names sweeps from before the rename used → the current ones, for a point's belief (gnp, pf)
+and its particle-filter algorithm (sis, ibis). New sweeps write only the current names; whatever
+reads old sweeps' params or tables takes them through `current_names`."""
 
 
 def point_params(family: str, point: Point, planner: str) -> dict[str, str]:
-    """The params of one `evaluate` run; `pf_algorithm` (and `pf_method`) is empty for the GNP,
-    and a GNP of the front that replays the sweep's grasps adds its `importance_samples`."""
+    """The params of one `evaluate` run; `pf_algorithm` is empty for the GNP, and a GNP of the
+    front that replays the sweep's grasps adds its `importance_samples`."""
     pf_algorithm = point.pf_algorithm if point.belief == "pf" else ""
     front = {} if point.importance_samples is None else {"importance_samples": str(point.importance_samples)}
-    return {"method": point.belief, "strategy": point.strategy, "n_particles": str(point.n_particles),
-            "pf_method": pf_algorithm, "replay": str(point.replay), "planner": planner,
-            "family": family, "point": point.key, "belief": point.belief, "pf_algorithm": pf_algorithm,
-            **front}
+    return {"belief": point.belief, "strategy": point.strategy, "n_particles": str(point.n_particles),
+            "pf_algorithm": pf_algorithm, "replay": str(point.replay), "planner": planner,
+            "family": family, "point": point.key, **front}
 
 
 def sweep_gnp(table: pd.DataFrame) -> pd.Series:
@@ -43,11 +43,11 @@ def sweep_gnp(table: pd.DataFrame) -> pd.Series:
 
 
 def current_names(table: pd.DataFrame) -> pd.DataFrame:
-    """A copy of `table` (evaluate-run params, step metrics or timings) with every current
-    column of `RENAMED`, taken from the old one in rows that a sweep from before the rename left
-    without it."""
+    """A copy of `table` (evaluate-run params, step metrics or timings, as logged by any sweep)
+    under the current names only: each old column of `OLD_NAMES` fills its current one in rows
+    that lack it (a sweep from before the rename, or one that wrote both) and is dropped."""
     table = table.copy()
-    for new, old in RENAMED.items():
+    for old, new in OLD_NAMES.items():
         if old in table:
             table[new] = table[old] if new not in table else table[new].fillna(table[old])
-    return table
+    return table.drop(columns=[old for old in OLD_NAMES if old in table])

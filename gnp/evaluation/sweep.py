@@ -17,7 +17,7 @@ import pandas as pd
 
 from gnp.atomic import open_atomic
 from gnp.config import Config
-from gnp.evaluation.names import STEP_METRICS
+from gnp.evaluation.names import STEP_METRICS, current_names
 from gnp.evaluation.runner import Point, aggregate
 
 if TYPE_CHECKING:
@@ -173,22 +173,21 @@ class SweepStore:
         return final
 
     def read_table(self, name: str) -> pd.DataFrame | None:
-        """A table `write_table` wrote, or None when it is not there (yet)."""
+        """A table `write_table` wrote (by an older sweep: under the current names, `current_names`),
+        or None when it is not there (yet)."""
         path = self.root / name
-        return pd.read_csv(path) if path.is_file() else None
+        return current_names(pd.read_csv(path)) if path.is_file() else None
 
 
 def metrics_table(results: dict[tuple[str, Point], pd.DataFrame], planners: tuple[str, ...]) -> pd.DataFrame:
-    """Step metrics of every (family, point, planner), with the point's params as columns (under
-    the current and the old names, `gnp.evaluation.names.RENAMED`)."""
+    """Step metrics of every (family, point, planner), with the point's params as columns."""
     frames = []
     for (family, point), records in results.items():
         for planner in planners:
             m = aggregate(records, planner)
             m["family"], m["key"], m["planner"] = family, point.key, planner
-            m["method"], m["strategy"], m["n_particles"] = point.belief, point.strategy, point.n_particles
-            m["pf_method"], m["replay"] = point.pf_algorithm, point.replay
-            m["belief"], m["pf_algorithm"] = point.belief, point.pf_algorithm
+            m["belief"], m["strategy"], m["n_particles"] = point.belief, point.strategy, point.n_particles
+            m["pf_algorithm"], m["replay"] = point.pf_algorithm, point.replay
             frames.append(m)
     return pd.concat(frames, ignore_index=True)
 
@@ -206,12 +205,11 @@ def timing_table(results: dict[tuple[str, Point], pd.DataFrame]) -> pd.DataFrame
     rows = []
     for (family, point), records in results.items():
         r = records.dropna(subset=["update_wall_s"])
-        rows.append({"family": family, "key": point.key, "method": point.belief,
-                     "n_particles": point.n_particles, "pf_method": point.pf_algorithm,
+        rows.append({"family": family, "key": point.key, "belief": point.belief,
+                     "n_particles": point.n_particles, "pf_algorithm": point.pf_algorithm,
                      "updates": len(r),
                      "update_wall_mean": r["update_wall_s"].mean(), "update_wall_std": r["update_wall_s"].std(),
-                     "update_cpu_mean": r["update_cpu_s"].mean(), "update_cpu_std": r["update_cpu_s"].std(),
-                     "belief": point.belief, "pf_algorithm": point.pf_algorithm})
+                     "update_cpu_mean": r["update_cpu_s"].mean(), "update_cpu_std": r["update_cpu_s"].std()})
     return pd.DataFrame(rows)
 
 
