@@ -16,7 +16,7 @@ import torch
 
 from gnp.models.distil import FilterTargets
 from gnp.models.gnp import GNP
-from gnp.models.histories import prefix_states
+from gnp.models.histories import prefix_posteriors
 
 FIT_STEPS = (1, 5, 10, 25)
 """Grasps after which `posterior_fit` reports the fit."""
@@ -26,8 +26,7 @@ FIT_STEPS = (1, 5, 10, 25)
 def posterior_fit(model: GNP, targets: FilterTargets, steps: Sequence[int] = FIT_STEPS) -> dict[str, float]:
     """`fit_z2_tT` and `fit_sd_ratio_tT` for each T in `steps` (up to the histories' length) of
     q's posterior against the filter's (`targets`, standardised as the latent)."""
-    enc = model.eval().encoder
-    mu, sigma = enc.head(prefix_states(enc, enc.point_features(targets.grasps, targets.labels)))
+    mu, sigma = prefix_posteriors(model.eval().encoder, targets.grasps, targets.labels)
     d = targets.mean.shape[-1]
     z2 = ((mu[..., :d] - targets.mean) ** 2 / targets.var).mean(-1)
     ratio = (sigma[..., :d] / targets.var.sqrt()).mean(-1)

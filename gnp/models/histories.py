@@ -141,11 +141,16 @@ def prefix_states(encoder: Encoder, features: Tensor) -> Tensor:
     return parts[0] if len(parts) == 1 else torch.cat(parts, dim=-1)
 
 
+def prefix_posteriors(encoder: Encoder, grasps: Tensor, labels: Tensor) -> tuple[Tensor, Tensor]:
+    """q(z | D_t) `(mu, sigma)` `[B, n, d]` after every prefix t = 1..n of histories of grasp
+    embeddings `[B, n, Eg]` and labels `[B, n]`, in one encoder pass (`prefix_states`)."""
+    return encoder.head(prefix_states(encoder, encoder.point_features(grasps, labels)))
+
+
 def posterior_loss(model: GNP, grasps: Tensor, labels: Tensor, theta: Tensor) -> Tensor:
     """Mean over histories and prefixes t = 1..n of −log q(θ | D_t) (nats per history and t),
     θ standardised `[B, DYNAMICS_DIM]` under the first dims of q."""
-    enc = model.encoder
-    mu, sigma = enc.head(prefix_states(enc, enc.point_features(grasps, labels)))
+    mu, sigma = prefix_posteriors(model.encoder, grasps, labels)
     d = theta.shape[-1]
     return -Normal(mu[..., :d], sigma[..., :d]).log_prob(theta.unsqueeze(-2)).sum(-1).mean()
 
@@ -154,8 +159,7 @@ def distil_loss(model: GNP, grasps: Tensor, labels: Tensor, mean: Tensor, var: T
     """Mean over histories and prefixes of E_N(mean, var)[−log q(θ | D_t)] (nats), the
     filter's posterior mean and marginal variances `[B, n, d]` after each prefix: q's Gaussian
     cross-entropy from the filter's moment-matched one, in closed form per dimension."""
-    enc = model.encoder
-    mu, sigma = enc.head(prefix_states(enc, enc.point_features(grasps, labels)))
+    mu, sigma = prefix_posteriors(model.encoder, grasps, labels)
     d = mean.shape[-1]
     mu, sigma = mu[..., :d], sigma[..., :d]
     nll = sigma.log() + 0.5 * math.log(2 * math.pi) + (var + (mean - mu) ** 2) / (2 * sigma**2)

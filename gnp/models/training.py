@@ -72,9 +72,7 @@ def held_out_posterior_fit(cfg: Config, model: GNP, data: HistoriesDataModule,
                            objects: GraspDataset) -> dict[str, float]:
     """The fit of a posterior-objective GNP to the filter (`gnp.evaluation.posterior_fit`) on
     `FIT_HISTORIES` histories of `train.history_grasps` of each test object's evaluation grasps, the
-    filter as the distilled one (`train.distil_particles`); empty without test objects."""
-    if not len(objects):
-        return {}
+    filter as the distilled one (`train.distil_particles`)."""
     targets = filter_targets(model, data.observation, objects, data.stats, cfg.train.history_grasps,
                              FIT_HISTORIES, cfg.train.distil_particles, cfg.seed)
     return posterior_fit(model, targets)
@@ -183,8 +181,8 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
         test = GraspDataset(root, "test", ("eval",), (family,))
         if len(test):
             probe = latent_probe(trained, data.train_set, test)
-        if isinstance(data, HistoriesDataModule) and data.observation is not None:
-            probe |= held_out_posterior_fit(cfg, trained, data, test)
+            if isinstance(data, HistoriesDataModule) and data.observation is not None:
+                probe |= held_out_posterior_fit(cfg, trained, data, test)
     else:
         evaluation = evaluate_observation(trained, batches)
 

@@ -13,7 +13,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from gnp.models.components.pointnet import _plan, mlp, run_mlp
+from gnp.models.components.pointnet import mlp, mlp_plan, run_mlp
 
 MAX_ELEMENTS = 1 << 20
 """Largest hidden activation (leading × S-chunk × n × width) `logits` builds at once: 4 MiB fp32
@@ -61,7 +61,7 @@ class Decoder(nn.Module):
         `([n], [n, d])`: the network is piecewise linear (ReLU), so the gradient is the product
         of the layers' weights through the units active at z, one matrix product per layer."""
         latent = self.latent_layer.weight
-        layers = [(w, b) for w, b in _plan(self.rest) if w is not None]
+        layers = [(w, b) for w, b in mlp_plan(self.rest) if w is not None]
         pre = [h + F.linear(z, latent)]
         for weight, bias in layers[:-1]:
             pre.append(F.linear(torch.relu(pre[-1]), weight, bias))

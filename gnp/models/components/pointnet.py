@@ -28,12 +28,12 @@ def run_mlp(layers: nn.Sequential, x: Tensor, start: int = 0, stop: int | None =
     """`layers[start:stop](x)` for an `mlp`, as functional calls: the same result without a
     module call per layer, which dominates the cost of the few-row inputs that a belief update
     or an information-gain choice passes."""
-    for weight, bias in _plan(layers)[start:stop]:
+    for weight, bias in mlp_plan(layers)[start:stop]:
         x = torch.relu(x) if weight is None else F.linear(x, weight, bias)
     return x
 
 
-def _plan(layers: nn.Sequential) -> list[tuple[Tensor | None, Tensor | None]]:
+def mlp_plan(layers: nn.Sequential) -> list[tuple[Tensor | None, Tensor | None]]:
     """`(weight, bias)` per layer of an `mlp`, `(None, None)` for a ReLU, found once: the
     parameters stay the same objects through training, `load_state_dict` and `.to`."""
     plan = layers.__dict__.get("_run_plan")
