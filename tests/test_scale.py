@@ -28,6 +28,7 @@ import psutil
 import pytest
 import torch
 import yaml
+from processes import stop_group
 from prefect.task_runners import ProcessPoolTaskRunner
 from prefect_dask import DaskTaskRunner
 
@@ -125,12 +126,7 @@ def mlflow_server(tmp_path_factory):
     try:
         yield server
     finally:
-        os.killpg(process.pid, signal.SIGTERM)
-        try:
-            process.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait()
+        stop_group(process, timeout=30)
 
 
 @pytest.fixture(scope="module")

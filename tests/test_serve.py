@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import signal
 import subprocess
 import sys
 import time
@@ -19,6 +18,7 @@ from pathlib import Path
 
 import mlflow
 import pytest
+from processes import stop_group
 
 from flows.serve import resolve_config
 
@@ -45,16 +45,6 @@ def _wait(url: str, process: subprocess.Popen, timeout: float = 240) -> None:
             assert process.poll() is None, f"exited with {process.returncode}"
             time.sleep(0.5)
     raise TimeoutError(url)
-
-
-def _stop(process: subprocess.Popen) -> None:
-    if process.poll() is None:
-        os.killpg(process.pid, signal.SIGTERM)
-        try:
-            process.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait()
 
 
 @pytest.fixture
@@ -85,7 +75,7 @@ def served(tmp_path):
     finally:
         for process in (serve, server):
             if process is not None:
-                _stop(process)
+                stop_group(process, timeout=20)
 
 
 def _trigger(api: str, parameters: dict) -> tuple[object, float, list]:
