@@ -142,9 +142,21 @@ log_points = task(name="log-points", cache_policy=NO_CACHE)(mlflow_runs.log_poin
 figures_and_tables = task(name="sweep-figures", cache_policy=NO_CACHE)(mlflow_runs.figures_and_tables)
 
 
+def set_bench_aside(sweep_root: Path) -> Path | None:
+    """Move the sweep's `bench.json` to the first free `bench.K.json` (None: there was none), so
+    that the sweep times its front again; the earlier timing is kept."""
+    path = Path(sweep_root) / BENCH_FILE
+    if not path.is_file():
+        return None
+    k = 1
+    while (kept := path.with_suffix(f".{k}.json")).exists():
+        k += 1
+    return path.rename(kept)
+
+
 @flow(name="sweep")
 def sweep_flow(cfg: Config, dataset_root: Path, models: dict[str, FamilyModels], out: Path | None = None,
-               tracking_uri: str | None = None, shards: int | None = None) -> dict:
+               tracking_uri: str | None = None, shards: int | None = None, retime: bool = False) -> dict:
     """Run (or resume) every sweep point, log the runs, time the front's beliefs, write figures
     4–9, the front and the Fig. 10 table.
 
@@ -152,7 +164,9 @@ def sweep_flow(cfg: Config, dataset_root: Path, models: dict[str, FamilyModels],
     the paper, each family is evaluated with the models trained on it. Each point runs as
     `shards` object shards (default: `runner.workers`), so that the filter replaying the GNP's
     grasps, the slowest point and the last to start, uses every worker; the records do not depend
-    on it.
+    on it. `retime` times the front's beliefs again with the code that runs now (the earlier
+    `bench.json` set aside as `bench.K.json`) and rewrites the front, figures and tables, also
+    for a finished sweep.
     """
     logger = get_run_logger()
     known = [f.name for f in cfg.families]
@@ -167,7 +181,9 @@ def sweep_flow(cfg: Config, dataset_root: Path, models: dict[str, FamilyModels],
     parent = parent_run(cfg, sweep_root, sid, dataset_root, models, uri)
     client = mlflow.MlflowClient(uri)
     done_file = sweep_root / DONE_FILE
-    if done_file.is_file() and client.get_run(parent).info.status == "FINISHED":
+    if retime and (kept := set_bench_aside(sweep_root)) is not None:
+        logger.info(f"sweep {sid}: timing the front again; the earlier timing kept as {kept}")
+    elif done_file.is_file() and client.get_run(parent).info.status == "FINISHED":
         logger.info(f"sweep {sid}: already complete in {sweep_root} (MLflow run {parent})")
         return json.loads(done_file.read_text())
     store = SweepStore(sweep_root)
@@ -224,7 +240,8 @@ def sweep_flow(cfg: Config, dataset_root: Path, models: dict[str, FamilyModels],
 
 
 def sweep(cfg: Config, dataset_root: Path, models: dict[str, FamilyModels], out: Path | None = None,
-          workers: int | None = None, tracking_uri: str | None = None) -> dict:
+          workers: int | None = None, tracking_uri: str | None = None, retime: bool = False) -> dict:
     """Run the sweep flow on the config's runner, with `workers` processes if given."""
     runner_ = task_runner(cfg.runner, workers)
-    return sweep_flow.with_options(task_runner=runner_)(cfg, dataset_root, models, out, tracking_uri, workers)
+    return sweep_flow.with_options(task_runner=runner_)(cfg, dataset_root, models, out, tracking_uri,
+                                                        workers, retime)

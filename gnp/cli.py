@@ -95,7 +95,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
         root = args.dataset or generate(cfg, tracking_uri=uri)
         models = {m.family: m for m in given} or registered(train(cfg, root, tracking_uri=uri))
-        result = sweep(swept, root, models, tracking_uri=uri)
+        result = sweep(swept, root, models, tracking_uri=uri, retime=args.retime)
     print(f"\ngnp {args.command} {cfg.name}: done")
     for family, label in result["models"].items():
         print(f"  models   {family}: {label}")
@@ -218,6 +218,9 @@ def build_parser() -> argparse.ArgumentParser:
                               "models:/gnp-boxes-gnp@champion (its observation model comes with "
                               "it); once per family; default: train or reuse the config's")
         cmd.add_argument("--tracking-uri", default=None, help="MLflow store (default sqlite:///mlflow.db)")
+        cmd.add_argument("--retime", action="store_true",
+                         help="time the front's beliefs again with this code (the earlier bench.json "
+                              "kept as bench.K.json), rewriting the front and figures")
         cmd.set_defaults(func=_sweep)
 
     pipe = sub.add_parser("pipeline", help="generate, train, sweep and plot (the main job)")

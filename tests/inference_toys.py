@@ -7,6 +7,8 @@ import torch
 from torch import Tensor, nn
 from torch.nn.functional import softplus
 
+from gnp.inference.belief import observe
+
 LOW, HIGH = (-1.0, -1.0), (1.0, 1.0)
 
 
@@ -93,6 +95,9 @@ class ToyGNP(nn.Module):
     def head(self, pooled: Tensor) -> tuple[Tensor, Tensor]:
         log_sigma = -softplus(self.sigma_bias) - pooled @ softplus(self.sigma_weight).T
         return self.mu(pooled), 1e-4 + (1 - 1e-4) * log_sigma.exp()
+
+    def observe(self, pooled: Tensor | None, x: Tensor, labels: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        return observe(self, pooled, x, labels)
 
     def prior(self, batch_shape: tuple[int, ...]) -> tuple[Tensor, Tensor]:
         return torch.zeros(*batch_shape, self.d), torch.ones(*batch_shape, self.d)

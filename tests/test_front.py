@@ -4,6 +4,8 @@ config field that asks for it."""
 
 from __future__ import annotations
 
+import json
+
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
@@ -14,7 +16,7 @@ from gnp.analysis.figures import FRONT_FIGURE, fig5_front, sweep_figures
 from gnp.analysis.tables import front_summary
 from gnp.config import Config, ConfigError, EvaluationConfig
 from gnp.evaluation.beliefs import ONE_PASS, front_options, gnp_belief
-from gnp.evaluation.front import front_steps, front_table, reference_point, steps_of
+from gnp.evaluation.front import BENCH_FILE, front_steps, front_table, reference_point, steps_of
 from gnp.evaluation.names import point_params, sweep_gnp
 from gnp.evaluation.runner import Point
 from gnp.evaluation.sweep import REPLAY_SOURCE, points
@@ -221,3 +223,16 @@ def test_every_sweeps_figures_include_the_front_when_it_is_given():
     assert list(figures)[-1] == FRONT_FIGURE and len(figures) == 7
     for fig in figures.values():
         plt.close(fig)
+
+
+def test_retiming_sets_the_earlier_bench_aside_and_keeps_every_one(tmp_path):
+    """`gnp sweep --retime` moves `bench.json` to the first free `bench.K.json` before timing
+    the front again, so every earlier timing stays; nothing to move gives None."""
+    from flows.sweep import set_bench_aside
+
+    assert set_bench_aside(tmp_path) is None
+    for k in (1, 2):
+        (tmp_path / BENCH_FILE).write_text(f'{{"run": {k}}}')
+        assert set_bench_aside(tmp_path) == tmp_path / f"bench.{k}.json"
+        assert not (tmp_path / BENCH_FILE).exists()
+    assert [json.loads((tmp_path / f"bench.{k}.json").read_text())["run"] for k in (1, 2)] == [1, 2]

@@ -390,3 +390,41 @@ def test_encoder_head_of_one_state_is_the_batched_heads(pool: str) -> None:
     empty = encoder.pool(torch.zeros(0, 8))
     mu, sigma = encoder.head(empty)
     assert torch.equal(mu, torch.zeros(5)) and torch.equal(sigma, torch.ones(5))
+
+
+@pytest.mark.parametrize("pool", ["max", "mean", "max_mean"])
+def test_online_gnp_computes_what_the_torch_modules_compute(pool: str) -> None:
+    """`OnlineGNP` (NumPy) gives the encoder's state and q after each update of one or several
+    grasps, and the decoder's linearised logits, as the torch modules do; `GNPModel` uses it
+    for float32 inputs and the modules for others."""
+    from gnp.inference.models import GNPModel
+    from gnp.models.config import ModelConfig
+    from gnp.models.gnp import GNP
+
+    torch.manual_seed(0)
+    config = ModelConfig(encoder_pool=pool, encoder_widths=(16, 8), encoder_head_widths=(12, 10),
+                         decoder_widths=(16, 12, 8), global_widths=(8,), local_widths=(8,))
+    gnp = GNP(config).eval()
+    model = GNPModel(gnp)
+    assert model.online is not None
+    x = torch.randn(9, gnp.embedder.embedding_dim)
+    y = torch.tensor([1.0, 0, 0, 1, 1, 0, 1, 0, 1])
+    state = None
+    for part in (slice(0, 1), slice(1, 4), slice(4, 5), slice(5, 9)):
+        state, mu, sigma = model.observe(state, x[part], y[part])
+        with torch.no_grad():
+            expected = gnp.encoder.pool(gnp.encoder.point_features(x[: part.stop], y[: part.stop]))
+            mu_t, sigma_t = gnp.encoder.head(expected)
+        torch.testing.assert_close(state, expected)
+        torch.testing.assert_close(mu, mu_t)
+        torch.testing.assert_close(sigma, sigma_t)
+    with torch.no_grad():
+        logit_t, grad_t = gnp.linearised_logits(x, mu_t)
+    logit, grad = model.linearised_logits(x, mu)
+    torch.testing.assert_close(logit, logit_t)
+    torch.testing.assert_close(grad, grad_t)
+    double = GNPModel(copy.deepcopy(gnp).double())
+    assert double.online is None
+    _, mu64, _ = double.observe(None, x.double(), y.double())
+    assert mu64.dtype == torch.float64
+    torch.testing.assert_close(mu64.float(), mu_t, rtol=1e-4, atol=1e-5)

@@ -12,7 +12,6 @@ import math
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch import Tensor
 
 from gnp.inference.particle_filter import ParticleFilter
@@ -34,24 +33,38 @@ HERMITE_NODES = 32
 """Gauss-Hermite nodes of `logit_gaussian_mutual_information`."""
 
 
+LOGIT_RANGE = 15.0
+"""The quadrature's logits are clipped to ±15, where H[σ(f)] < 5e-6 nats: float32 then keeps
+σ(f) and 1 − σ(f) away from 0."""
+
+
 @functools.cache
-def _standard_normal_quadrature(nodes: int, dtype: torch.dtype) -> tuple[Tensor, Tensor]:
-    """Gauss-Hermite nodes and weights for E f(x), x ~ N(0, 1), computed once per size and dtype."""
+def _standard_normal_quadrature(nodes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Hermite nodes and weights (float32) for E f(x), x ~ N(0, 1), computed once per size."""
     x, w = np.polynomial.hermite.hermgauss(nodes)
-    return (torch.as_tensor(x * math.sqrt(2.0), dtype=dtype),
-            torch.as_tensor(w / math.sqrt(math.pi), dtype=dtype))
+    return (x * math.sqrt(2.0)).astype(np.float32), (w / math.sqrt(math.pi)).astype(np.float32)
+
+
+def _float32(t: Tensor) -> np.ndarray:
+    return t.detach().cpu().numpy().astype(np.float32, copy=False)
 
 
 def logit_gaussian_mutual_information(mean: Tensor, var: Tensor, nodes: int = HERMITE_NODES) -> Tensor:
     """I(y; f) (nats, float64) of y ~ Bernoulli(σ(f)) with a Gaussian logit f ~ N(mean, var),
     elementwise: H[E σ(f)] − E H[σ(f)], both expectations by Gauss-Hermite quadrature in one
-    dimension (`nodes` points), in `mean`'s dtype; H[σ(f)] = softplus(f) − f σ(f) from the logit.
-    A few elementwise operations per candidate, whatever the latent's size."""
-    x, w = _standard_normal_quadrature(nodes, mean.dtype)
-    f = mean.unsqueeze(-1) + var.sqrt().unsqueeze(-1) * x
-    p = torch.sigmoid(f)
-    expected = (F.softplus(f) - f * p) @ w
-    return (binary_entropy(p @ w) - expected).to(torch.float64)
+    dimension (`nodes` points); H[σ(f)] = log(1 + eᶠ) − f σ(f) from the logit. A few
+    elementwise operations on candidates × nodes numbers whatever the latent's size, done in
+    NumPy (float32, `LOGIT_RANGE`), whose per-operation cost on so few numbers is a fraction of
+    torch's."""
+    x, w = _standard_normal_quadrature(nodes)
+    f = _float32(mean)[..., None] + np.sqrt(_float32(var))[..., None] * x
+    np.minimum(np.maximum(f, -LOGIT_RANGE, out=f), LOGIT_RANGE, out=f)
+    u = 1.0 + np.exp(f)
+    p = 1.0 - 1.0 / u
+    expected = (np.log(u) - f * p) @ w
+    q = p @ w
+    entropy = -(q * np.log(q) + (1.0 - q) * np.log1p(-q))
+    return torch.from_numpy(np.asarray(entropy - expected, dtype=np.float64))
 
 
 @torch.no_grad()

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
 
 import torch
+from threadpoolctl import threadpool_limits
 from torch import Tensor, nn
 
 from gnp.acquisition import bald, info_gain
@@ -119,6 +120,7 @@ def run(
     ev = evaluation or EvaluationConfig()
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
+    blas = threadpool_limits(1)
     result: dict = {}
     try:
         result["gnp"] = measure(gnp_belief(ev, model, seed, **ONE_PASS), info_gain.score, False)
@@ -138,6 +140,7 @@ def run(
         result["pf"] = pf
     finally:
         torch.set_num_threads(threads)
+        blas.restore_original_limits()
     result["config"] = {
         "threads": 1, "n_objects": len(objects), "n_updates": n_updates, "pool_size": pool_size,
         "n_particles": list(n_particles), "methods": list(methods),

@@ -91,12 +91,7 @@ class AmortizedBelief(Belief):
     def update(self, grasps: Tensor, labels: Tensor) -> None:
         n = self.validate(grasps)
         labels = check_labels(labels, n, grasps.dtype)
-        with torch.inference_mode():
-            new = self.model.pool(self.model.point_features(grasps, labels))
-            if self.pooled is not None:
-                new = self.model.merge(self.pooled, new)
-            self._mu, self._sigma = self.model.head(new)
-        self.pooled = new
+        self.pooled, self._mu, self._sigma = self.model.observe(self.pooled, grasps, labels)
         self.n_observed += n
         self._dx = grasps.shape[1]
         if not (self.refine_steps or self.importance_samples):

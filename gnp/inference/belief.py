@@ -38,6 +38,11 @@ class AmortizedModel(Protocol):
     def head(self, pooled: Tensor) -> tuple[Tensor, Tensor]:
         """`[..., S]` -> `(mu, sigma)` `[..., d]` of the diagonal Gaussian q(z | D)."""
 
+    def observe(self, pooled: Tensor | None, x: Tensor, labels: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """A belief's update: the state `[S]` of the history `pooled` (None: empty) with grasps
+        `x [n, Dx]` labelled `labels [n]` added, and `(mu, sigma)` `[d]` of q there; what
+        `gnp.inference.belief.observe` composes from the stages above."""
+
     def prior(self, batch_shape: tuple[int, ...]) -> tuple[Tensor, Tensor]:
         """`(mu, sigma)` `[*batch_shape, d]` of q(z | ∅) = N(0, I)."""
 
@@ -47,6 +52,17 @@ class AmortizedModel(Protocol):
     def linearised_logits(self, x: Tensor, z: Tensor) -> tuple[Tensor, Tensor]:
         """`x [n, Dx]`, one latent `z [d]` -> the logits `[n]` there and their gradients in z
         `[n, d]` (information gain "linearised")."""
+
+
+def observe(model: AmortizedModel, pooled: Tensor | None, x: Tensor, labels: Tensor
+            ) -> tuple[Tensor, Tensor, Tensor]:
+    """`AmortizedModel.observe` from the model's stages: pool the new grasps' features, merge
+    them into the history's state, and read q from the head."""
+    with torch.inference_mode():
+        state = model.pool(model.point_features(x, labels))
+        if pooled is not None:
+            state = model.merge(pooled, state)
+        return state, *model.head(state)
 
 
 class Likelihood(Protocol):
@@ -95,7 +111,8 @@ def check_labels(labels: Tensor, n: int, dtype: torch.dtype = torch.float64) -> 
         raise ValueError(f"labels must be a tensor of 0/1, got {type(labels).__name__}") from err
     if labels.dim() != 1 or labels.shape[0] != n:
         raise ValueError(f"labels must have shape [{n}] (one per grasp), got {list(labels.shape)}")
-    labels = labels.to(dtype)
+    if labels.dtype != dtype:
+        labels = labels.to(dtype)
     values = labels.tolist()  # a Python check: a belief update is a handful of grasps
     bad = {v for v in values if v != 0 and v != 1}
     if bad:

@@ -11,16 +11,37 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from gnp.inference.belief import observe
+from gnp.inference.online import OnlineGNP
 from gnp.models.gnp import GNP, ObservationModel
 
 
 class GNPModel:
     """`AmortizedModel` view of a `GNP` (inputs: grasp embeddings `[..., n, Eg]`): its encoder's
-    stages, and its `logits`."""
+    stages, and its `logits`.
+
+    A model on the CPU in float32 also answers a belief's update (`observe`) and the linearised
+    information gain (`linearised_logits`) of float32 inputs with `OnlineGNP`, a NumPy snapshot
+    of its weights taken here: build the view after training, not before.
+    """
 
     def __init__(self, gnp: GNP):
         self.gnp = gnp.eval()
         self.encoder = gnp.encoder
+        params = list(gnp.parameters())
+        cpu32 = all(p.device.type == "cpu" and p.dtype == torch.float32 for p in params)
+        self.online = OnlineGNP(gnp.encoder, gnp.decoder) if cpu32 else None
+
+    def _online(self, x: Tensor) -> bool:
+        """Whether `OnlineGNP` takes inputs like `x` (the others have its dtype and device)."""
+        return (self.online is not None and x.dtype == torch.float32 and x.is_cpu
+                and not x.requires_grad)
+
+    def observe(self, pooled: Tensor | None, x: Tensor, labels: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        if not self._online(x):
+            return observe(self, pooled, x, labels)
+        state = None if pooled is None else pooled.numpy()
+        return tuple(map(torch.from_numpy, self.online.observe(state, x.numpy(), labels.numpy())))
 
     def point_features(self, x: Tensor, labels: Tensor) -> Tensor:
         return self.encoder.point_features(x, labels)
@@ -48,7 +69,10 @@ class GNPModel:
         return self.gnp.logits(x, z)
 
     def linearised_logits(self, x: Tensor, z: Tensor) -> tuple[Tensor, Tensor]:
-        return self.gnp.linearised_logits(x, z)
+        if not (self._online(x) and self._online(z)):
+            return self.gnp.linearised_logits(x, z)
+        logit, grad = self.online.linearised_logits(x.numpy(), z.numpy())
+        return torch.from_numpy(logit), torch.from_numpy(grad)
 
 
 class ObservationLikelihood:
