@@ -111,7 +111,7 @@ def run(
     - `pf`: each particle-filter method and size.
     The GNP beliefs take `evaluation`'s other options (`gnp.evaluation.beliefs.gnp_belief`)."""
     def measure(belief: Belief, score: Callable, pf: bool) -> dict:
-        _measure(belief, score, objects[:1], pf, 1, pool_size, seed)  # warm-up, not reported
+        _measure(belief, score, objects[:1], pf, n_updates, pool_size, seed)  # warm-up: one object, unreported
         m = _measure(belief, score, objects, pf, n_updates, pool_size, seed)
         if "gnp" in result:
             m["ratio"] = _ratios(m, result["gnp"])
