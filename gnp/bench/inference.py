@@ -71,16 +71,18 @@ def _measure(
     belief: Belief, score: Callable[[Belief, Tensor], Tensor], objects: Sequence[BenchObject],
     pf: bool, n_updates: int, pool_size: int, seed: int,
 ) -> dict[str, dict[str, float]]:
-    """Time `n_updates` one-grasp updates per object, each followed by scoring a random pool."""
+    """Time `n_updates` one-grasp updates per object, each followed by scoring a random pool;
+    the grasps are picked out before the clock starts (the bench's indexing is not the belief's)."""
     rng = torch.Generator().manual_seed(seed)
     updates, scores = [], []
     for obj in objects:
         grasps = obj.pf_grasps if pf else obj.gnp_grasps
         belief.reset()
         for i in torch.randperm(grasps.shape[0], generator=rng)[:n_updates].tolist():
-            pool = torch.randperm(grasps.shape[0], generator=rng)[:pool_size]
-            updates.append(_timed(lambda: belief.update(grasps[i : i + 1], obj.labels[i : i + 1])))
-            scores.append(_timed(lambda: score(belief, grasps[pool])))
+            grasp, label = grasps[i : i + 1], obj.labels[i : i + 1]
+            pool = grasps[torch.randperm(grasps.shape[0], generator=rng)[:pool_size]]
+            updates.append(_timed(lambda: belief.update(grasp, label)))
+            scores.append(_timed(lambda: score(belief, pool)))
     return {"update": _stats(updates), "ig": _stats(scores)}
 
 
