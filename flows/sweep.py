@@ -11,9 +11,10 @@ docs/design.md §9, per-object parquet, the dataset and the model version as inp
 end the evaluation's own), also skipped on a rerun when already logged. The reference levels,
 the GNP's paired gap to each filter that replayed its grasps (`gnp.evaluation.parity`), the
 Fig. 10 demo, the timing of the front's beliefs (`gnp.evaluation.front`; run once every point
-is done, so that nothing else of the sweep disturbs it), the figures and the MLflow logging
-(`gnp.evaluation.mlflow_runs`) are tasks too, each reusing what the sweep folder already
-holds; a finished sweep (`sweep.json`) is returned as it is.
+is done, so that nothing else of the sweep disturbs it), the MLflow logging
+(`gnp.evaluation.mlflow_runs`) and the figures (`gnp.analysis.sweep_artifacts`) are tasks too,
+each reusing what the sweep folder already holds; a finished sweep (`sweep.json`) is returned
+as it is.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from prefect.futures import wait
 
 from flows import sweep_cache
 from gnp import tracking
+from gnp.analysis import sweep_artifacts
 from gnp.atomic import open_atomic
 from gnp.bench.inference import run_on_sweep
 from gnp.config import Config, ConfigError
@@ -139,7 +141,7 @@ def bench_front(cfg: Config, dataset_root: Path, sweep_root: Path, models: dict[
 
 parent_run = task(name="sweep-run", **sweep_cache.PARENT)(mlflow_runs.parent_run)
 log_points = task(name="log-points", cache_policy=NO_CACHE)(mlflow_runs.log_points)
-figures_and_tables = task(name="sweep-figures", cache_policy=NO_CACHE)(mlflow_runs.figures_and_tables)
+figures_and_tables = task(name="sweep-figures", cache_policy=NO_CACHE)(sweep_artifacts.figures_and_tables)
 
 
 def set_bench_aside(sweep_root: Path) -> Path | None:

@@ -2,7 +2,7 @@
 
 One task per (family, kind), run one after the other (each training already uses every core),
 the observation model first: a GNP trained on synthetic objects is labelled by it.
-A rerun resumes each training from its last checkpoint (`gnp.models.training.train`); a
+A rerun resumes each training from its last checkpoint (`gnp.training.train.train`); a
 finished, registered training comes back from Prefect's cache (`gnp.caching`).
 """
 
@@ -17,9 +17,10 @@ from gnp import tracking
 from gnp.caching import cached, record_path
 from gnp.config import Config
 from gnp.data.generate import read_manifest
-from gnp.models import train_run, training
+from gnp.models import train_run
 from gnp.models.identity import KINDS, Kind, default_out
-from gnp.models.training import TrainResult
+from gnp.models.training import TrainResult, summary
+from gnp.training import train as training
 
 
 def _out(cfg: Config, dataset_root: Path, family: str, kind: Kind) -> Path:
@@ -55,7 +56,7 @@ def train_flow(cfg: Config, dataset_root: Path,
             state = train_task(cfg, Path(dataset_root), fam.name, kind, tracking_uri, return_state=True)
             result = state.result()
             results.append(replace(result, reused=True) if state.name == "Cached" else result)
-    get_run_logger().info(training.summary(results))
+    get_run_logger().info(summary(results))
     return results
 
 

@@ -20,11 +20,11 @@ def _bench(args: argparse.Namespace) -> int:
         result = sim.run(n_grasps=args.grasps, families=tuple(args.families), seed=args.seed,
                          workers=args.workers)
     elif args.what == "generate":
-        from gnp.bench import generate
+        from flows import generate_bench
 
-        result = generate.run(args.config or Path("configs/boxes.yaml"),
-                              geometries=args.geometries or generate.GEOMETRIES,
-                              objects_per_chunk=args.objects_per_chunk, repeats=args.repeats)
+        result = generate_bench.run(args.config or Path("configs/boxes.yaml"),
+                                    geometries=args.geometries or generate_bench.GEOMETRIES,
+                                    objects_per_chunk=args.objects_per_chunk, repeats=args.repeats)
     elif args.what == "inference":
         from gnp.bench import inference
 
@@ -183,7 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--config", type=Path, default=None,
                        help="config (bench generate; bench inference: its evaluation section's GNP belief)")
     bench.add_argument("--geometries", type=int, default=None,
-                       help="geometries (bench generate; default gnp.bench.generate.GEOMETRIES)")
+                       help="geometries (bench generate; default flows.generate_bench.GEOMETRIES)")
     bench.add_argument("--objects-per-chunk", type=int, default=4, help="chunk size (bench generate)")
     bench.add_argument("--repeats", type=int, default=1, help="alternating 1/2-worker runs (bench generate)")
     bench.add_argument("--json", action="store_true", help="one line of JSON")

@@ -16,7 +16,7 @@ from typing import Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from gnp.models.config import RUNTIME_TRAIN_FIELDS, ModelConfig, TrainConfig
+from gnp.model_config import RUNTIME_TRAIN_FIELDS, ModelConfig, TrainConfig
 
 Range = tuple[float, float]
 

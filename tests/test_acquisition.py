@@ -185,7 +185,7 @@ def test_linearised_information_gain_is_the_closed_form_of_the_decoders_gradient
     """`information_gain="linearised"`: the decoder's gradient in z at q's mean is the exact
     one (autograd), and IG is the Gaussian-logit mutual information of N(f(μ), Σ Jᵢ² σᵢ²)."""
     from gnp.inference.models import GNPModel
-    from gnp.models.config import ModelConfig
+    from gnp.model_config import ModelConfig
     from gnp.models.gnp import GNP
 
     belief = gnp_belief(n_observed, seed=n_observed, information_gain="linearised")

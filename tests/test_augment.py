@@ -6,9 +6,9 @@ import pytest
 import torch
 
 from gnp.config import Config
+from gnp.model_config import KLRamp, ModelConfig, TrainConfig
 from gnp.models import datamodule
 from gnp.models.augment import random_rotations, rotate_batch
-from gnp.models.config import KLRamp, ModelConfig, TrainConfig
 from gnp.models.identity import train_key
 from gnp.models.modules import GNPModule
 

@@ -68,7 +68,7 @@ from gnp.runtime import configure_environment
 configure_environment()
 from gnp.cli import _exit_on_sigterm
 from gnp.config import Config
-from gnp.models.training import train
+from gnp.training.train import train
 
 signal.signal(signal.SIGTERM, _exit_on_sigterm)  # as the gnp command does
 
@@ -115,7 +115,7 @@ def test_sigterm_before_the_first_checkpoint_leaves_the_run_failed(cfg, dataset,
 
 def test_sigkill_before_the_first_checkpoint_is_closed_by_the_next_training(cfg, dataset, tmp_path,
                                                                            tracking_uri):
-    from gnp.models.training import train
+    from gnp.training.train import train
 
     out, run_id = _stall_and_kill(cfg, dataset, tmp_path, tracking_uri, signal.SIGKILL)
     client = mlflow.MlflowClient(tracking_uri)

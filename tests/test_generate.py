@@ -22,7 +22,7 @@ from gnp.config import Config, ConfigError, load_config
 from gnp.data import generate as gen
 from gnp.data import store
 from gnp.data.dataset import GraspDataset
-from gnp.models.config import GRASP_DIM
+from gnp.model_config import GRASP_DIM
 
 # The table columns that docs/design.md §9 keeps stable.
 STABLE_OBJECT_COLUMNS = {"object_id", "geometry_id", "family", "mass", "friction",

@@ -398,7 +398,7 @@ def test_online_gnp_computes_what_the_torch_modules_compute(pool: str) -> None:
     grasps, and the decoder's linearised logits, as the torch modules do; `GNPModel` uses it
     for float32 inputs and the modules for others."""
     from gnp.inference.models import GNPModel
-    from gnp.models.config import ModelConfig
+    from gnp.model_config import ModelConfig
     from gnp.models.gnp import GNP
 
     torch.manual_seed(0)

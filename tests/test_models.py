@@ -15,8 +15,8 @@ from gnp.models.components.grasp_embedding import GraspEmbedder
 from gnp.models.components.pointnet import PointNet
 from gnp.inference import AmortizedBelief
 from gnp.inference.models import GNPModel, ObservationLikelihood
+from gnp.model_config import DYNAMICS_DIM, GRASP_DIM, ModelConfig, Pool, TrainConfig
 from gnp.models import datamodule
-from gnp.models.config import DYNAMICS_DIM, GRASP_DIM, ModelConfig, Pool, TrainConfig
 from gnp.models.export import GNPPredictor, ObservationPredictor
 from gnp.models.gnp import GNP, ObservationModel, init_from_observation
 from gnp.models.loss import dynamics_nll, gnp_loss, observation_loss

@@ -8,8 +8,8 @@ import pytest
 import torch
 
 from gnp.config import Config
-from gnp.inference.particle_filter import prior_box
-from gnp.models.config import ModelConfig
+from gnp.data.prior import prior_box
+from gnp.model_config import ModelConfig
 from gnp.models.datamodule import random_batch
 from gnp.models.gnp import ObservationModel
 from gnp.models.identity import train_key

@@ -17,12 +17,13 @@ import yaml
 from gnp.config import Config, ConfigError
 from gnp.data import generate as gen
 from gnp.data import store
-from gnp.models.config import DYNAMICS_DIM, ModelConfig, TrainConfig
+from gnp.model_config import DYNAMICS_DIM, ModelConfig, TrainConfig
 from gnp.models.datamodule import ContextSplit, GraspDataModule
 from gnp.models.modules import GNPModule, ObservationModule
 from gnp.models.export import GNPPredictor, ObservationPredictor
 from gnp.models.metrics import EVAL_CONTEXTS
-from gnp.models.training import TrainResult, summary, train
+from gnp.models.training import TrainResult, summary
+from gnp.training.train import train
 
 SMALL_MODEL = {"global_widths": [16, 32], "local_widths": [16, 32], "encoder_widths": [32, 32],
                "encoder_head_widths": [32], "decoder_widths": [32, 32]}
@@ -171,7 +172,7 @@ def test_resume_check_reads_old_checkpoints_as_their_key_does(tmp_path: Path) ->
     """A checkpoint saved before `dynamics_standardise` existed counts at its legacy value (raw
     θ), which matters only with a dynamics term, and the observation model ignores the GNP's
     loss fields, as `train_key` does."""
-    from gnp.models.trainer import resume_point
+    from gnp.training.trainer import resume_point
 
     def saved(module: L.LightningModule, **train: object) -> Path:
         hparams = {**module.hparams, "train_config": {**module.hparams["train_config"], **train}}
@@ -341,7 +342,7 @@ def test_encoder_pool_keys_the_gnp_alone_and_old_checkpoints_read_as_max(tmp_pat
     hashes as they were; another pool keys a new GNP training, never the observation model; a
     checkpoint without the field resumes a max-pool training only."""
     from gnp.models.identity import train_key
-    from gnp.models.trainer import resume_point
+    from gnp.training.trainer import resume_point
 
     base = Config.model_validate({"name": "k", "families": [
         {"name": "boxes", "train_geometries": 1, "test_geometries": 0}]})
@@ -373,7 +374,7 @@ def test_posterior_objective_trains_the_encoder_alone_on_synthetic_histories(
     """`train.objective: posterior` (neural posterior estimation on the frozen observation
     model, docs/design.md §5) keeps the observation model's embedder and decoder, changes the
     encoder, logs its NLL per epoch, and is refused without a frozen decoder, naming the field."""
-    from gnp.models.histories import HistoriesDataModule
+    from gnp.training.histories import HistoriesDataModule
 
     monkeypatch.chdir(tmp_path)
     uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
@@ -439,11 +440,12 @@ def test_distilled_filter_targets_are_the_filters_posteriors_on_real_histories(
     on real histories of the training objects and keeps its posterior moments in the training's
     folder; each is the filter's own (standardised) after that prefix of the object's labelled
     grasps; the term is logged per epoch, and the field is refused outside the posterior objective."""
-    from gnp.inference.models import ObservationLikelihood
-    from gnp.inference.particle_filter import ParticleFilter, prior_box
     from gnp.data.dataset import GraspDataset
+    from gnp.data.prior import prior_box
+    from gnp.inference.models import ObservationLikelihood
+    from gnp.inference.particle_filter import ParticleFilter
     from gnp.models.distil import FilterTargets
-    from gnp.models.histories import TARGETS_FILE
+    from gnp.training.histories import TARGETS_FILE
 
     monkeypatch.chdir(tmp_path)
     uri = f"sqlite:///{tmp_path / 'mlflow.db'}"

@@ -16,7 +16,7 @@ from collections.abc import Callable
 import torch
 from torch import Tensor
 
-from gnp.models.config import ModelConfig, TrainConfig
+from gnp.model_config import ModelConfig, TrainConfig
 from gnp.models.datamodule import random_batch
 from gnp.models.gnp import GNP
 from gnp.models.loss import gnp_loss

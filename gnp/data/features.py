@@ -3,9 +3,9 @@
 - global cloud: `global_points` surface points in the object frame;
 - local cloud per grasp: surface points within `local_radius` of either contact, in the
   gripper frame (x: closing axis, z: approach), resampled to `local_points`;
-- grasp vector (`gnp.models.config.GRASP_DIM` = 13): p1, p2, n1, n2 in the object frame and
+- grasp vector (`gnp.model_config.GRASP_DIM` = 13): p1, p2, n1, n2 in the object frame and
   the normalised force;
-- known dynamics (`gnp.models.config.DYNAMICS_DIM` = 5, particle-filter model): CoM, mass,
+- known dynamics (`gnp.model_config.DYNAMICS_DIM` = 5, particle-filter model): CoM, mass,
   friction.
 Lengths are divided by `scale`; force, mass and friction map their configured range to [−1, 1].
 """

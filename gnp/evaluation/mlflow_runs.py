@@ -1,6 +1,6 @@
-"""The MLflow runs of a sweep (docs/design.md §9): one `sweep` parent run, with figures 4–9, the
-front and the tables as artifacts (the reference levels and the GNP's gap to its filters also as
-metrics), and one `evaluate` child run per point and planner.
+"""The MLflow runs of a sweep (docs/design.md §9): one `sweep` parent run, which gets figures 4–9,
+the front and the tables as artifacts (the reference levels and the GNP's gap to its filters also
+as metrics; `gnp.analysis.sweep_artifacts`), and one `evaluate` child run per point and planner.
 
 Each function finds what an earlier, interrupted sweep already logged and adds only the rest, so a
 resumed sweep logs every run once; `flows/sweep.py` runs them as Prefect tasks.
@@ -18,15 +18,10 @@ from mlflow.entities import Metric, Param
 from mlflow.utils.mlflow_tags import MLFLOW_PARENT_RUN_ID, MLFLOW_RUN_NAME
 
 from gnp import tracking
-from gnp.analysis.figures import save_all
 from gnp.atomic import open_atomic
 from gnp.config import Config
-from gnp.evaluation.front import BENCH_FILE, FRONT_FILE
 from gnp.evaluation.names import point_params
-from gnp.evaluation.parity import COLUMNS as PARITY_COLUMNS
-from gnp.evaluation.parity import PARITY_FILE
-from gnp.evaluation.reference import summary as reference_summary
-from gnp.evaluation.sweep import DEMO_FILE, PARENT_FILE, SweepStore, points, run_metrics, sweep_params
+from gnp.evaluation.sweep import PARENT_FILE, SweepStore, points, run_metrics, sweep_params
 
 if TYPE_CHECKING:
     from gnp.models.registry import FamilyModels
@@ -119,37 +114,3 @@ def log_points(cfg: Config, sweep_root: Path, parent: str, dataset_root: Path,
                 client.set_terminated(run_id, end_time=None if times is None else _ms(times[1]))
                 made.append(run_id)
     return made
-
-
-def parity_metrics(parity: pd.DataFrame) -> list[Metric]:
-    """The parity table (`gnp.evaluation.parity`) as step metrics of the parent run:
-    `parity.FAMILY.PF_POINT.median_gap` (and `_lo`, `_hi`, `mean_gap…`) at each scored step."""
-    values = [c for c in PARITY_COLUMNS if c.startswith(("median_gap", "mean_gap"))]
-    return [Metric(f"parity.{r['family']}.{r['pf']}.{name}", float(r[name]), 0, int(r["step"]))
-            for _, r in parity.iterrows() for name in values]
-
-
-def figures_and_tables(sweep_root: Path, parent: str, metrics: pd.DataFrame, timings: pd.DataFrame,
-                       references: pd.DataFrame, parity: pd.DataFrame, front: pd.DataFrame,
-                       demo: pd.DataFrame | None, note: str, tracking_uri: str | None = None) -> list[str]:
-    """Figures 4–9, the front's figure and the sweep's tables (`front.csv` and the `bench.json`
-    it was timed by among them), written to the sweep folder and logged to `parent` (with the
-    reference levels and the GNP's gap to its filters as metrics); returns the figures' paths."""
-    client = mlflow.MlflowClient(tracking.tracking_uri(tracking_uri))
-    store = SweepStore(sweep_root)
-    summary = [Metric(f"reference.{k}", v, 0, 0) for k, v in reference_summary(references).items()]
-    summary += parity_metrics(parity)
-    log_in_batches(client, parent, summary)
-    client.log_artifact(parent, str(store.write_table("references.csv", references)))
-    client.log_artifact(parent, str(store.write_table(PARITY_FILE, parity)))
-    client.log_artifact(parent, str(store.write_table(FRONT_FILE, front)))
-    if (bench := Path(sweep_root) / BENCH_FILE).is_file():
-        client.log_artifact(parent, str(bench))
-    figures = save_all(metrics, timings, Path(sweep_root) / "figures", note, references, front)
-    for path in figures:
-        client.log_artifact(parent, str(path), "figures")
-    client.log_artifact(parent, str(store.write_table("step_metrics.csv", metrics)))
-    client.log_artifact(parent, str(store.write_table("timings.csv", timings)))
-    if demo is not None:
-        client.log_artifact(parent, str(Path(sweep_root) / DEMO_FILE))
-    return [str(p) for p in figures]

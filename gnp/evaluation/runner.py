@@ -20,12 +20,13 @@ from torch import Tensor
 from gnp.acquisition import STRATEGIES
 from gnp.config import Config, EvaluationConfig
 from gnp.data.dataset import GraspDataset
+from gnp.data.prior import prior_box
 from gnp.evaluation.adaptation import ObjectGrasps, adapt
 from gnp.evaluation.beliefs import front_options, gnp_belief
 from gnp.evaluation.names import STEP_METRICS
 from gnp.inference.models import GNPModel, ObservationLikelihood
-from gnp.inference.particle_filter import ParticleFilter, prior_box
-from gnp.models.config import DYNAMICS_DIM
+from gnp.inference.particle_filter import ParticleFilter
+from gnp.model_config import DYNAMICS_DIM
 from gnp.models.datamodule import training_dynamics_stats
 from gnp.models.gnp import GNP, ObservationModel
 from gnp.planning import PLANNERS

@@ -14,6 +14,8 @@ from typing import NamedTuple, Protocol
 import torch
 from torch import Tensor
 
+from gnp.data.prior import Box
+
 Score = Callable[[Tensor], Tensor]
 """`params [N, d] -> log L(D | params) [N]` (float64) for the whole history."""
 
@@ -24,16 +26,6 @@ class Gaussian(NamedTuple):
     mean: Tensor
     cov: Tensor
     chol: Tensor
-
-
-class Box(NamedTuple):
-    """The support of the uniform prior, `[low, high]` per dimension."""
-
-    low: Tensor
-    high: Tensor
-
-    def contains(self, theta: Tensor) -> Tensor:
-        return ((theta >= self.low) & (theta <= self.high)).all(-1)
 
 
 class Move(NamedTuple):

@@ -1,5 +1,5 @@
-"""Particle-filter beliefs over the normalised dynamics, from a uniform prior box
-(docs/design.md §6).
+"""Particle-filter beliefs over the normalised dynamics, from a uniform prior box (an object's is
+`gnp.data.prior.prior_box`; docs/design.md §6).
 
 `sis` reweights the prior particles by every observation (what the original experiments ran);
 `ibis` is Chopin's (2002) iterated batch importance sampling: after each observation, if the ESS
@@ -18,22 +18,14 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor
 
+from gnp.data.prior import Box
 from gnp.inference.belief import Belief, Likelihood, check_grasps, check_labels
-from gnp.inference.moves import KERNELS, Box, Kernel, fit_gaussian, weighted_moments
+from gnp.inference.moves import KERNELS, Kernel, fit_gaussian, weighted_moments
 from gnp.inference.resampling import ess, normalise, support, systematic
 
 PF_ALGORITHMS = ("ibis", "sis")
 PREDICT_TOLERANCE = 1e-9
 """Total weight of the particles that predictions may skip (each p is in [0, 1])."""
-
-
-def prior_box(object_cloud: Tensor) -> Box:
-    """The prior of an object's normalised dynamics: its CoM anywhere in the bounding box of
-    its cloud, mass and friction anywhere in [-1, 1]. `object_cloud [..., P, 3]` -> bounds
-    `[..., 5]` (the CoM first, as in θ)."""
-    ones = object_cloud.new_ones((*object_cloud.shape[:-2], 2))
-    return Box(torch.cat([object_cloud.amin(-2), -ones], -1),
-               torch.cat([object_cloud.amax(-2), ones], -1))
 
 
 class DegenerateWeightsWarning(RuntimeWarning):

@@ -10,7 +10,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from gnp.models.config import Rotation
+from gnp.model_config import Rotation
 from gnp.models.gnp import Batch
 
 _VECTORS = (slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12))

@@ -7,7 +7,7 @@ from pathlib import Path
 import torch
 
 from gnp.atomic import publish, temporary_path
-from gnp.models.config import ModelConfig
+from gnp.model_config import ModelConfig
 from gnp.models.gnp import GNP, ObservationModel
 
 

@@ -22,7 +22,7 @@ from gnp.config import Config
 from gnp.data import store
 from gnp.data.dataset import GraspDataset
 from gnp.data.generate import read_manifest
-from gnp.models.config import DYNAMICS_DIM, GRASP_DIM, TrainConfig
+from gnp.model_config import DYNAMICS_DIM, GRASP_DIM, TrainConfig
 
 Item = dict[str, Tensor]
 _GRASP_KEYS = ("grasps", "local", "labels")

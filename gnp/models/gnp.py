@@ -14,10 +14,10 @@ from collections.abc import Mapping
 import torch
 from torch import Tensor, nn
 
+from gnp.model_config import ModelConfig
 from gnp.models.components.decoder import Decoder
 from gnp.models.components.encoder import Encoder
 from gnp.models.components.grasp_embedding import GraspEmbedder
-from gnp.models.config import ModelConfig
 
 Batch = Mapping[str, Tensor]
 

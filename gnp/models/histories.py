@@ -3,10 +3,10 @@ filter's own model (docs/design.md §5, "posterior objective").
 
 With the decoder frozen as the observation model read through the standardised latent
 (`train.from_observation: frozen`), the particle filter and the GNP share one prior (each
-object's box, `gnp.inference.particle_filter.prior_box`) and one likelihood. A history is then as
-cheap as a decoder pass: a training geometry, θ drawn from its box, a random subset of its
-grasps and labels drawn from p(y | grasp, θ). The grasp embeddings do not depend on θ or the
-labels, so they are computed once for every training grasp; a batch costs the encoder alone.
+object's box, `gnp.data.prior.prior_box`) and one likelihood. A history is then as cheap as a
+decoder pass: a training geometry, θ drawn from its box, a random subset of its grasps and
+labels drawn from p(y | grasp, θ). The grasp embeddings do not depend on θ or the labels, so
+they are computed once for every training grasp; a batch costs the encoder alone.
 
 `posterior_loss` scores −log q(z_θ | D_t) for every prefix t = 1..n of a history in one pass
 (the pooled state of a prefix is a running max, sum and count), so one history teaches the
@@ -17,6 +17,9 @@ filter's particles moment-match to.
 With `train.distil_weight` > 0 every batch also holds real histories of the training objects
 with the particle filter's posterior after each prefix (`gnp.models.distil`), and `distil_loss`
 scores q against it: the posterior estimator is then also taught on the labels it meets.
+
+The data module that serves these batches, and runs the filter for those targets, is
+`gnp.training.histories.HistoriesDataModule`.
 """
 
 from __future__ import annotations
@@ -24,20 +27,17 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import torch
 from torch import Tensor
 from torch.distributions import Normal
-from torch.utils.data import DataLoader, Dataset
 
 from gnp.data.dataset import GraspDataset
-from gnp.inference.particle_filter import prior_box
+from gnp.data.prior import prior_box
+from gnp.model_config import DYNAMICS_DIM
 from gnp.models.components.encoder import Encoder
-from gnp.models.config import DYNAMICS_DIM, TrainConfig
-from gnp.models.datamodule import GraspDataModule
-from gnp.models.distil import FilterTargets, cached_filter_targets, filter_targets
-from gnp.models.gnp import GNP, ObservationModel
+from gnp.models.distil import FilterTargets
+from gnp.models.gnp import GNP
 
 
 @dataclass(frozen=True)
@@ -76,19 +76,6 @@ def embed_geometries(model: GNP, objects: GraspDataset,
     return EmbeddedGeometries(tuple(torch.cat(by_geometry[g]) for g in names),
                               torch.stack([boxes[g][0] for g in names]),
                               torch.stack([boxes[g][1] for g in names]))
-
-
-class _Draws(Dataset):
-    """`length` draws of a geometry index, each geometry equally often per epoch."""
-
-    def __init__(self, n_geometries: int, length: int):
-        self.n, self.length = n_geometries, length
-
-    def __len__(self) -> int:
-        return self.length
-
-    def __getitem__(self, i: int) -> int:
-        return i % self.n
 
 
 class HistoryBatch:
@@ -164,57 +151,3 @@ def distil_loss(model: GNP, grasps: Tensor, labels: Tensor, mean: Tensor, var: T
     mu, sigma = mu[..., :d], sigma[..., :d]
     nll = sigma.log() + 0.5 * math.log(2 * math.pi) + (var + (mean - mu) ** 2) / (2 * sigma**2)
     return nll.sum(-1).mean()
-
-
-TARGETS_FILE = "filter_targets.pt"
-"""The distilled filter's targets, kept in the training's folder (computed once, reused on resume)."""
-
-
-class HistoriesDataModule(GraspDataModule):
-    """Training batches of synthetic histories (`train.histories_per_epoch` an epoch,
-    `train.history_batch_size` a batch, of `train.history_grasps` grasps each) on the training geometries; validation as
-    `GraspDataModule`'s, on the real held-out grasps. `attach` embeds the grasps once, with the
-    model that will be trained (its frozen embedder); with `train.distil_weight` > 0 the first
-    training epoch runs the filter on the training objects' real histories (`gnp.models.distil`),
-    its targets kept in the training's folder (`TARGETS_FILE`)."""
-
-    def __init__(self, root, config: TrainConfig, family: str | None = None, seed: int = 0):
-        super().__init__(root, config, family, seed)
-        self.geometries: EmbeddedGeometries | None = None
-        self.model: GNP | None = None
-        self.observation: ObservationModel | None = None
-        self.stats: tuple[Tensor, Tensor] | None = None
-
-    def attach(self, model: GNP, stats: tuple[Tensor, Tensor] | None,
-               observation: ObservationModel | None = None) -> None:
-        if self.config.distil_weight > 0 and observation is None:
-            raise ValueError("train.distil_weight > 0 distils the filter on the observation model: "
-                             "attach it")
-        self.setup("fit")
-        self.model, self.observation, self.stats = model, observation, stats
-        self.geometries = embed_geometries(model, self.train_set, stats)
-
-    def filter_targets(self, folder: Path | None) -> FilterTargets | None:
-        """The distilled filter's targets (None when `train.distil_weight` is 0), read from
-        `folder` or computed and kept there (not kept without a folder)."""
-        cfg = self.config
-        if cfg.distil_weight == 0:
-            return None
-
-        def compute() -> FilterTargets:
-            return filter_targets(self.model, self.observation, self.train_set, self.stats,
-                                  cfg.history_grasps, cfg.distil_histories, cfg.distil_particles,
-                                  self.seed)
-
-        return compute() if folder is None else cached_filter_targets(folder / TARGETS_FILE, compute)
-
-    def train_dataloader(self) -> DataLoader:
-        if self.geometries is None:
-            raise RuntimeError("HistoriesDataModule: call attach(model, stats) before training")
-        cfg = self.config
-        folder = Path(self.trainer.default_root_dir) if self.trainer is not None else None
-        collate = HistoryBatch(self.geometries, cfg.history_grasps, self.seed,
-                               self.filter_targets(folder))
-        return DataLoader(_Draws(len(self.geometries), cfg.histories_per_epoch),
-                          batch_size=cfg.history_batch_size, shuffle=True,
-                          generator=torch.Generator().manual_seed(self.seed), collate_fn=collate)

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Literal
 
 from gnp.config import UNHASHED_DEFAULTS, Config
-from gnp.models.config import (GNP_ONLY_MODEL_FIELDS, GNP_ONLY_TRAIN_FIELDS, RUNTIME_TRAIN_FIELDS,
+from gnp.model_config import (GNP_ONLY_MODEL_FIELDS, GNP_ONLY_TRAIN_FIELDS, RUNTIME_TRAIN_FIELDS,
                                ModelConfig, TrainConfig)
 
 Kind = Literal["gnp", "observation"]

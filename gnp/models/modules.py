@@ -18,8 +18,8 @@ from pydantic import BaseModel
 from torch import Tensor
 from torchmetrics.classification import BinaryAccuracy, BinaryAveragePrecision
 
+from gnp.model_config import ModelConfig, TrainConfig
 from gnp.models.augment import rotate_batch
-from gnp.models.config import ModelConfig, TrainConfig
 from gnp.models.gnp import GNP, Batch, ObservationModel
 from gnp.models.histories import distil_loss, posterior_loss, synthetic_labels
 from gnp.models.loss import gnp_loss, observation_loss

@@ -232,7 +232,7 @@ _LOADED: dict[tuple[str, str], nn.Module] = {}
 def load_model(uri: str, tracking_uri: str | None = None) -> nn.Module:
     """The GNP or observation model of a registered version, in eval mode (rebuilt from its
     `extra_files/weights.pt`); cached per process and version."""
-    from gnp.models.config import ModelConfig
+    from gnp.model_config import ModelConfig
     from gnp.models.gnp import GNP, ObservationModel
 
     store = registry_store(tracking_uri)

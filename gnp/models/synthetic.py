@@ -2,10 +2,10 @@
 (docs/design.md §5, "synthetic objects").
 
 A synthetic object keeps a training object's geometry and grasps, takes new dynamics θ drawn
-from the particle filter's prior (`prior_box`) and labels drawn from the trained observation model
-p(y | grasp, θ). Trained on such objects, the dynamics term −log q(θ | D) amortizes the posterior
-that the particle filter computes with the same prior and likelihood, with a fresh θ per
-geometry in every batch instead of the dataset's few.
+from the particle filter's prior (`gnp.data.prior.prior_box`) and labels drawn from the trained
+observation model p(y | grasp, θ). Trained on such objects, the dynamics term −log q(θ | D)
+amortizes the posterior that the particle filter computes with the same prior and likelihood,
+with a fresh θ per geometry in every batch instead of the dataset's few.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from gnp.inference.particle_filter import prior_box
+from gnp.data.prior import prior_box
 from gnp.models.gnp import Batch, ObservationModel
 
 

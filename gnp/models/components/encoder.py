@@ -23,8 +23,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from gnp.model_config import Pool
 from gnp.models.components.pointnet import mlp, run_mlp
-from gnp.models.config import Pool
 
 SIGMA_MIN = 1e-4
 

@@ -21,21 +21,21 @@ from lightning.pytorch.loggers import MLFlowLogger
 from gnp.config import UNHASHED_DEFAULTS, Config, ConfigError
 from gnp.data.generate import read_manifest
 from gnp.data.store import write_json
-from gnp.models.config import observation_train_config
+from gnp.model_config import observation_train_config
 from gnp.models.datamodule import GraspDataModule
 from gnp.models.gnp import ObservationModel, init_from_observation
-from gnp.models.histories import HistoriesDataModule
 from gnp.models.identity import (FINISHED_FILE, LEGACY_TRAIN_VALUES, Kind, default_out,
                                  key_model_fields, key_train_fields)
 from gnp.models.modules import GNPModule, ObservationModule
 from gnp.models.synthetic import SyntheticObjects
+from gnp.training.histories import HistoriesDataModule
 
 log = logging.getLogger(__name__)
 
 
 def make_datamodule(kind: Kind, cfg: Config, root: Path, family: str) -> GraspDataModule:
     """The batches a model of `kind` trains on: synthetic histories for a GNP whose
-    `train.objective` is "posterior" (`gnp.models.histories`), else the dataset's objects."""
+    `train.objective` is "posterior" (`gnp.training.histories`), else the dataset's objects."""
     cls = HistoriesDataModule if kind == "gnp" and cfg.train.objective == "posterior" else GraspDataModule
     return cls(root, cfg.train, family, seed=cfg.seed)
 

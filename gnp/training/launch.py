@@ -1,7 +1,7 @@
 """A training on several devices of this machine: one process per rank, all started here.
 
-`launch` (from `gnp.models.training.train`) writes `OUT/launch.json` and starts
-`python -m gnp.models.launch OUT/launch.json` once per device, with the rank in `LOCAL_RANK` and
+`launch` (from `gnp.training.train.train`) writes `OUT/launch.json` and starts
+`python -m gnp.training.launch OUT/launch.json` once per device, with the rank in `LOCAL_RANK` and
 the rendezvous in `MASTER_ADDR`/`MASTER_PORT`, so Lightning starts no processes itself (its own
 launcher reruns `sys.argv`, which cannot work inside a Prefect task or a notebook). Each rank
 runs `fit_rank`; only rank 0 logs to the MLflow run and writes `finished.json`. The libraries
@@ -68,7 +68,7 @@ def launch(cfg: Config, root: Path, kind: Kind, family: str, out: Path, start: P
         env.setdefault("GLOO_SOCKET_IFNAME", loopback[0])
     finished = out / FINISHED_FILE
     finished.unlink(missing_ok=True)
-    command = [sys.executable, "-m", "gnp.models.launch", str(spec)]
+    command = [sys.executable, "-m", "gnp.training.launch", str(spec)]
     procs = [subprocess.Popen(command, env=env | {"LOCAL_RANK": str(rank)}) for rank in range(ranks)]
     try:
         while any(p.poll() is None for p in procs) and not any(p.poll() for p in procs):
@@ -93,7 +93,7 @@ def fit_rank(spec: Path) -> None:
     import torch
     from lightning.pytorch.loggers import MLFlowLogger
 
-    from gnp.models.trainer import fit, make_datamodule, make_module, make_trainer
+    from gnp.training.trainer import fit, make_datamodule, make_module, make_trainer
 
     job = json.loads(Path(spec).read_text())
     cfg = Config.model_validate(job["config"])
@@ -112,10 +112,10 @@ def fit_rank(spec: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """`python -m gnp.models.launch OUT/launch.json`: run one rank."""
+    """`python -m gnp.training.launch OUT/launch.json`: run one rank."""
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 1:
-        print("usage: python -m gnp.models.launch OUT/launch.json", file=sys.stderr)
+        print("usage: python -m gnp.training.launch OUT/launch.json", file=sys.stderr)
         return 2
     configure_environment()
     fit_rank(Path(args[0]))

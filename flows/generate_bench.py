@@ -3,6 +3,7 @@
 The same Boxes objects (the Boxes config's families, grasps and labeller, fewer geometries) are
 generated through the real flow into two fresh folders; labels/s comes from the chunk phase's
 wall time in each manifest, so Prefect's server start-up is left out but worker start-up is not.
+It runs the generate flow, so it sits with the flows, above `gnp.bench` (docs/design.md §12).
 """
 
 from __future__ import annotations

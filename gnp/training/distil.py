@@ -1,0 +1,92 @@
+"""The distilled filter's targets: IBIS run on the training objects' real histories
+(docs/design.md §5, "distilled filter").
+
+On `train.distil_histories` random orderings of each training object's labelled grasps, IBIS with
+`train.distil_particles` particles (the sweep's filter, on the same observation model) runs once,
+and its posterior mean and marginal variances after every prefix, standardised as the latent, are
+the targets (`gnp.models.distil.FilterTargets`) of `gnp.models.histories.distil_loss`. It is part of
+training, not of the model package, because it runs a particle filter (docs/design.md §12).
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from gnp.data.dataset import GraspDataset
+from gnp.data.prior import prior_box
+from gnp.inference.models import ObservationLikelihood
+from gnp.inference.particle_filter import ParticleFilter
+from gnp.model_config import DYNAMICS_DIM
+from gnp.models.distil import FilterTargets
+from gnp.models.gnp import GNP, ObservationModel
+
+log = logging.getLogger(__name__)
+
+
+def _filter_object(likelihood: ObservationLikelihood, features: Tensor, labels: Tensor,
+                   box: tuple[Tensor, Tensor], orders: Tensor, n_particles: int,
+                   seeds: list[int]) -> tuple[Tensor, Tensor]:
+    """IBIS's posterior mean and marginal variances `[R, n, DYNAMICS_DIM]` after each prefix of
+    every ordering `orders [R, n]` of one object's grasps (decoder features `[G, H]`)."""
+    torch.set_num_threads(1)
+    means, variances = [], []
+    for order, seed in zip(orders, seeds):
+        pf = ParticleFilter(likelihood, *box, n_particles, "ibis", seed=seed)
+        m, v = [], []
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for i in order:
+                pf.update(features[i : i + 1], labels[i : i + 1])
+                m.append(pf.mean().double())
+                v.append(pf.covariance().diagonal())
+        means.append(torch.stack(m))
+        variances.append(torch.stack(v))
+    return torch.stack(means), torch.stack(variances)
+
+
+@torch.no_grad()
+def filter_targets(model: GNP, observation: ObservationModel, objects: GraspDataset,
+                   stats: tuple[Tensor, Tensor] | None, n_grasps: int, histories: int,
+                   n_particles: int, seed: int, workers: int | None = None) -> FilterTargets:
+    """The filter's posteriors on `histories` random orderings of `n_grasps` of each training
+    object's labelled grasps (module docstring), the filter in `workers` processes (default:
+    the CPU count)."""
+    mean, std = stats if stats is not None else (torch.zeros(DYNAMICS_DIM), torch.ones(DYNAMICS_DIM))
+    likelihood = ObservationLikelihood(observation)
+    n = min(n_grasps, *(len(objects.rows[oid]) for oid in objects.objects["object_id"]))
+    jobs, embedded, labels = [], [], []
+    for i in range(len(objects)):
+        item = objects[i]
+        cloud = item["object_cloud"]
+        rng = np.random.default_rng([seed, i])
+        orders = torch.as_tensor(np.stack([rng.permutation(len(item["labels"]))[:n]
+                                           for _ in range(histories)]))
+        emb = model.embed(cloud[None], item["grasps"][None], item["local"][None])[0]
+        embedded.append(emb[orders])
+        labels.append(item["labels"][orders])
+        seeds = [int(s) for s in np.random.SeedSequence([seed, i]).generate_state(histories)]
+        jobs.append((likelihood.features(cloud, item["grasps"], item["local"]), item["labels"],
+                     prior_box(cloud), orders, seeds))
+    workers = workers or os.cpu_count() or 1
+    log.info("distil: IBIS@%d on %d histories of %d grasps (%d training objects, %d processes)",
+             n_particles, len(jobs) * histories, n, len(jobs), workers)
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(workers, mp_context=context) as pool:
+        futures = [pool.submit(_filter_object, likelihood, f, y, box, o, n_particles, s)
+                   for f, y, box, o, s in jobs]
+        results = []
+        for k, future in enumerate(futures, 1):
+            results.append(future.result())
+            if k % max(1, len(futures) // 10) == 0 or k == len(futures):
+                log.info("distil: filtered %d/%d objects", k, len(futures))
+    m = torch.cat([r[0] for r in results]).float()
+    v = torch.cat([r[1] for r in results]).float()
+    return FilterTargets(torch.cat(embedded), torch.cat(labels), (m - mean) / std, v / std**2)
