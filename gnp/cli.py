@@ -102,6 +102,7 @@ def _sweep(args: argparse.Namespace) -> int:
     print(f"  results  {result['sweep_root']}  (figures: {result['sweep_root']}/figures)")
     print(f"  MLflow   parent run {result['parent_run_id']} in {uri}")
     print(f"  browse   .venv/bin/mlflow ui --backend-store-uri {uri}")
+    print(f"           then {_ui_address(uri, cfg.name)}")
     return 0
 
 
@@ -123,9 +124,19 @@ def _pipeline(args: argparse.Namespace) -> int:
     print("open")
     print(f"  figures  {report['sweep']}/figures/fig4_gnp_vs_pf.png (and fig5-9)")
     print(f"  report   .venv/bin/gnp report {report['experiment']}   (one HTML page)")
-    print(f"  MLflow   .venv/bin/mlflow ui --backend-store-uri {report['tracking_uri']}   "
-          "(then http://127.0.0.1:5000)")
+    print(f"  MLflow   .venv/bin/mlflow ui --backend-store-uri {report['tracking_uri']}")
+    print(f"           then {_ui_address(report['tracking_uri'], report['experiment'])}")
     return 0
+
+
+def _ui_address(uri: str, experiment: str) -> str:
+    """Where `mlflow ui` (on its default port) shows experiment `experiment`'s runs table."""
+    import mlflow
+
+    from gnp.tracking import ui_address
+
+    found = mlflow.MlflowClient(uri).get_experiment_by_name(experiment)
+    return ui_address("http://127.0.0.1:5000", found.experiment_id if found else "")
 
 
 def _serve(args: argparse.Namespace) -> int:

@@ -52,8 +52,20 @@ def _prepare_sqlite(uri: str) -> None:
 
 EXPERIMENT_KIND = "mlflow.experimentKind"
 MODEL_TRAINING = "custom_model_development"
-"""MLflow 3's experiment-kind tag and the value that opens an experiment on its runs table
-(without it the UI opens gnp's experiments on its GenAI pages)."""
+"""MLflow 3's experiment-kind tag and its value for model training. UIs before the GenAI / Model
+training switch open a tagged experiment on its runs table; MLflow 3.18's UI reads its switch
+instead (`UI_VIEW`)."""
+UI_VIEW = "?workflowType=machine_learning"
+"""The query that puts MLflow 3.18's UI in its *Model training* view: without it (or a click on
+the switch) a fresh browser opens every experiment on the GenAI "send your first trace" page,
+whatever the tag says. Every `mlflow ui` address gnp prints or writes ends with it."""
+
+
+def ui_address(base_url: str, experiment: str, run_id: str | None = None, tab: str = "") -> str:
+    """The `mlflow ui` address of an experiment, or of one of its runs (and a tab of its page),
+    in the Model training view; `base_url` "" gives the relative `#/…` link."""
+    path = f"#/experiments/{experiment}" + (f"/runs/{run_id}" if run_id else "") + (f"/{tab}" if tab else "")
+    return f"{base_url.rstrip('/')}/{path}{UI_VIEW}" if base_url else f"{path}{UI_VIEW}"
 
 
 def experiment_id(client: mlflow.MlflowClient, name: str) -> str:

@@ -17,6 +17,7 @@ from gnp.analysis.figures import FRONT_FIGURE, SWEEP_FIGURES
 from gnp.analysis.report import write_report
 from gnp.cli import main
 from gnp.evaluation.names import STEP_METRICS
+from gnp.tracking import UI_VIEW
 
 NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "analysis.ipynb"
 COMPARE = "tiny-compare"
@@ -141,7 +142,7 @@ def test_report_has_every_figure_table_and_run_link(two_sweeps, tmp_path):
     run_ids = [r.info.run_id for r in client.search_runs([exp_id])]
     assert len(run_ids) == 1 + 2 + 1 + 8  # dataset, train ×2, sweep, evaluate ×8
     for run_id in run_ids:
-        assert f'href="http://127.0.0.1:5000/#/experiments/{exp_id}/runs/{run_id}"' in page
+        assert f'href="http://127.0.0.1:5000/#/experiments/{exp_id}/runs/{run_id}{UI_VIEW}"' in page
 
 
 def test_cli_report_of_an_experiment_trained_elsewhere(two_sweeps, tmp_path, capsys):

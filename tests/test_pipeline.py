@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from gnp.evaluation.names import STEP_METRICS
+from gnp.tracking import UI_VIEW
 
 TINY = {
     "name": "tiny-pipeline", "seed": 1, "objects_per_chunk": 3, "runner": {"workers": 2},
@@ -160,9 +161,9 @@ def test_gnp_evaluate_finds_the_pipelines_trainings(tiny_pipeline, tmp_path, mon
 
 
 def test_experiment_opens_on_runs_and_versions_name_their_runs(pipeline_run):
-    """The experiment is tagged as model training (MLflow's UI then opens it on its runs table,
-    not its GenAI pages); each registered version's description links its training run and the
-    sweep that evaluated it."""
+    """The experiment is tagged as model training, and the links gnp writes open MLflow 3.18's UI
+    in its Model training view (`UI_VIEW`: without it a fresh browser opens the GenAI pages);
+    each registered version's description links its training run and the sweep that evaluated it."""
     client = mlflow.MlflowClient()
     experiment = client.get_experiment_by_name("tiny-pipeline")
     assert experiment.tags["mlflow.experimentKind"] == "custom_model_development"
@@ -174,4 +175,4 @@ def test_experiment_opens_on_runs_and_versions_name_their_runs(pipeline_run):
         assert (f"[{trained.info.run_name}](#/experiments/{experiment.experiment_id}/runs/{version.run_id}"
                 in version.description)
         assert f"[sweep-{sweep.data.tags['gnp.sweep_id']}](#/experiments/{experiment.experiment_id}/runs/" \
-               f"{sweep.info.run_id})" in version.description
+               f"{sweep.info.run_id}{UI_VIEW})" in version.description

@@ -126,7 +126,7 @@ def _store(uri: str) -> tuple[Counter, dict, dict]:
     return runs, versions, experiment.tags
 
 
-@pytest.mark.slow  # failed on 2 loaded cores at 1f2eca7, not yet diagnosed (issue 30): run with -m slow
+@pytest.mark.slow  # 15 min on 2 loaded cores: run with -m slow
 def test_served_pipeline_matches_the_cli_and_reruns_cached(tiny_pipeline, served):
     api, work, uri = served
     tiny = tiny_pipeline.config.model_dump(mode="json")

@@ -26,7 +26,7 @@ from gnp.evaluation.beliefs import ONE_PASS, front_options, gnp_belief
 from gnp.inference.belief import AmortizedModel, Belief, Likelihood
 from gnp.inference.models import GNPModel, ObservationLikelihood
 from gnp.inference.particle_filter import ParticleFilter
-from gnp.models.config import ModelConfig
+from gnp.model_config import ModelConfig
 from gnp.models.gnp import GNP, ObservationModel
 
 if TYPE_CHECKING:

@@ -98,7 +98,7 @@ def find_version(client: mlflow.MlflowClient, name: str, run_id: str) -> ModelVe
 
 def run_link(experiment_id: str, run_id: str, name: str, tab: str = "") -> str:
     """A Markdown link to a run's page in `mlflow ui` (relative: it opens in the same UI)."""
-    return f"[{name}](#/experiments/{experiment_id}/runs/{run_id}{'/' + tab if tab else ''})"
+    return f"[{name}]({tracking.ui_address('', experiment_id, run_id, tab)})"
 
 
 def tag_version(client: mlflow.MlflowClient, mv: ModelVersion, tags: dict[str, str],
