@@ -231,6 +231,7 @@ def test_a_killed_process_pool_worker_is_retried_in_place(prefect_harness, cfg, 
     grasps = pd.read_parquet(out / "grasps.parquet")
     assert not objects["object_id"].duplicated().any()
     assert not grasps[["object_id", "grasp_id"]].duplicated().any()
-    # the chunk the other worker was finishing when the pool broke is resubmitted and found
-    # intact on disk: reused, not labelled twice
-    assert manifest["chunks_reused"] <= 1
+    # the chunks that were in flight when the pool broke (one a worker, and the one more that a
+    # process pool queues) are resubmitted, and those a surviving worker had finished are found
+    # intact on disk: reused, not labelled twice (on loaded cores 2 were seen, not only 1)
+    assert manifest["chunks_reused"] <= many.runner.workers + 1
