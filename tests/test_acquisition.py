@@ -339,7 +339,7 @@ def test_benchmark_reports_update_and_ig_times():
         pool_size=5, importance_samples=(64,),
     )
     assert set(result) == {"gnp", "gnp_importance", "gnp_importance_weighted_ig", "pf", "config"}
-    stats = {"wall_mean", "wall_std", "cpu_mean", "cpu_std", "n"}
+    stats = {"wall_mean", "wall_std", "wall_median", "cpu_mean", "cpu_std", "cpu_median", "n"}
     assert set(result["gnp"]) == {"update", "ig"} and set(result["gnp"]["update"]) == stats
     for key in ("gnp_importance", "gnp_importance_weighted_ig"):
         weighted = result[key]["64"]

@@ -4,8 +4,9 @@
 and real test objects; `random_problem` builds a randomly initialised GNP of the default sizes for
 a quick run, and `run_on_sweep` times the beliefs of a sweep's front (`gnp.evaluation.front`) on
 its own models and test objects. The GNP beliefs come from a config's `evaluation` section
-(`gnp.evaluation.beliefs`), as the sweep builds them. One thread (`torch.set_num_threads(1)`) for
-per-core figures; wall and CPU time are both reported as mean ± std over every timed call.
+(`gnp.evaluation.beliefs`), as the sweep builds them. One thread (`torch.set_num_threads(1)`,
+and one for NumPy's BLAS, which the GNP's online arithmetic uses) for per-core figures; wall and CPU time are both reported as mean ± std and median over every timed
+call (the median is steadier on a shared machine; the front reads the means).
 """
 
 from __future__ import annotations
@@ -50,8 +51,9 @@ def _stats(samples: list[tuple[float, float]]) -> dict[str, float]:
     wall, cpu = zip(*samples, strict=True)
     sd = statistics.pstdev
     return {
-        "wall_mean": statistics.fmean(wall), "wall_std": sd(wall),
-        "cpu_mean": statistics.fmean(cpu), "cpu_std": sd(cpu), "n": len(wall),
+        "wall_mean": statistics.fmean(wall), "wall_std": sd(wall), "wall_median": statistics.median(wall),
+        "cpu_mean": statistics.fmean(cpu), "cpu_std": sd(cpu), "cpu_median": statistics.median(cpu),
+        "n": len(wall),
     }
 
 
