@@ -5,8 +5,9 @@ and real test objects; `random_problem` builds a randomly initialised GNP of the
 a quick run, and `run_on_sweep` times the beliefs of a sweep's front (`gnp.evaluation.front`) on
 its own models and test objects. The GNP beliefs come from a config's `evaluation` section
 (`gnp.evaluation.beliefs`), as the sweep builds them. One thread (`torch.set_num_threads(1)`,
-and one for NumPy's BLAS, which the GNP's online arithmetic uses) for per-core figures; wall and CPU time are both reported as mean ± std and median over every timed
-call (the median is steadier on a shared machine; the front reads the means).
+and one for NumPy's BLAS, which the GNP's online arithmetic uses) for per-core figures; wall and
+CPU time are both reported as mean ± std and median over every timed call (the median is steadier
+on a shared machine; the front reads the means).
 """
 
 from __future__ import annotations
