@@ -15,7 +15,7 @@ from inference_toys import ToyGNP
 from gnp.analysis.figures import FRONT_FIGURE, fig5_front, sweep_figures
 from gnp.analysis.tables import front_summary
 from gnp.config import Config, ConfigError, EvaluationConfig
-from gnp.evaluation.beliefs import ONE_PASS, front_options, gnp_belief
+from gnp.evaluation.beliefs import ONE_PASS, belief_params, front_options, gnp_belief
 from gnp.evaluation.front import BENCH_FILE, front_steps, front_table, reference_point, steps_of
 from gnp.evaluation.names import point_params, sweep_gnp
 from gnp.evaluation.runner import Point
@@ -87,6 +87,13 @@ def test_one_factory_builds_the_gnp_belief_from_the_config():
     assert front_options(0) == ONE_PASS
     assert front_options(64) == {"refine_steps": 0, "importance_samples": 64, "information_gain": "weighted"}
     assert gnp_belief(evaluation, model, method="mean").method == "mean", "any AmortizedBelief option"
+    sweep_gnp_params = belief_params(evaluation, None)
+    assert sweep_gnp_params == {"gnp_samples": "8", "gnp_refine_steps": "2", "gnp_importance_samples": "16",
+                                "gnp_information_gain": "weighted"}, "what gnp_belief built above"
+    assert belief_params(evaluation, 0) == {"gnp_samples": "8", "gnp_refine_steps": "0",
+                                            "gnp_importance_samples": "0", "gnp_information_gain": "encoder"}
+    assert len({tuple(belief_params(evaluation, k).items()) for k in (None, 0, 32, 64)}) == 4, \
+        "two different GNP beliefs never log the same params"
 
 
 def records(ap: dict[int, list[float]]) -> pd.DataFrame:

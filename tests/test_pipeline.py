@@ -57,6 +57,8 @@ def test_evaluate_runs_carry_spec_params_and_step_metrics(pipeline_run):
         assert {"belief", "strategy", "n_particles", "pf_algorithm", "planner", "family"} <= set(params)
         assert not {"method", "pf_method"} & set(params), "the old names are no longer logged"
         assert params["belief"] in {"gnp", "pf"} and params["planner"] in {"mc", "ml"}
+        gnp_spec = {"gnp_samples", "gnp_refine_steps", "gnp_importance_samples", "gnp_information_gain"}
+        assert (gnp_spec <= set(params)) == (params["belief"] == "gnp"), "GNP runs log their belief's spec"
         assert set(STEP_METRICS) - {"minforce_regret"} <= set(run.data.metrics)
         steps = [m.step for m in client.get_metric_history(run.info.run_id, "ap_median")]
         assert steps == [0, 1, 3]

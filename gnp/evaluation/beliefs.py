@@ -17,14 +17,31 @@ ONE_PASS: dict[str, object] = {"refine_steps": 0, "importance_samples": 0, "info
 """Overrides that leave the encoder's posterior alone: the paper's one-pass belief."""
 
 
+def belief_options(evaluation: EvaluationConfig, **overrides: object) -> dict[str, object]:
+    """The `AmortizedBelief` options of the GNP belief `evaluation` configures, any keyword in
+    `overrides` replacing the config's value: what `gnp_belief` builds and `belief_params` logs."""
+    return {"n_samples": evaluation.gnp_samples, "refine_steps": evaluation.gnp_refine_steps,
+            "importance_samples": evaluation.gnp_importance_samples,
+            "information_gain": evaluation.gnp_information_gain} | overrides
+
+
 def gnp_belief(evaluation: EvaluationConfig, model: AmortizedModel, seed: int = 0,
                prior_box: tuple[Tensor, Tensor] | None = None, **overrides: object) -> AmortizedBelief:
     """The GNP belief `evaluation` configures (docs/design.md §6), any `AmortizedBelief`
     keyword in `overrides` replacing the config's value."""
-    options = {"n_samples": evaluation.gnp_samples, "refine_steps": evaluation.gnp_refine_steps,
-               "importance_samples": evaluation.gnp_importance_samples,
-               "information_gain": evaluation.gnp_information_gain} | overrides
-    return AmortizedBelief(model, seed=seed, prior_box=prior_box, **options)
+    return AmortizedBelief(model, seed=seed, prior_box=prior_box, **belief_options(evaluation, **overrides))
+
+
+def belief_params(evaluation: EvaluationConfig, importance_samples: int | None) -> dict[str, str]:
+    """The GNP belief of a sweep point as `evaluate`-run params (`gnp_samples`, `gnp_refine_steps`,
+    `gnp_importance_samples`, `gnp_information_gain`): the sweep's own GNP (`importance_samples`
+    None) or a GNP of the front with K draws, as the runner builds them, so that two different
+    GNP beliefs never log the same params under `belief = gnp`."""
+    front = {} if importance_samples is None else front_options(importance_samples)
+    options = belief_options(evaluation, **front)
+    return {"gnp_samples": str(options["n_samples"]), "gnp_refine_steps": str(options["refine_steps"]),
+            "gnp_importance_samples": str(options["importance_samples"]),
+            "gnp_information_gain": str(options["information_gain"])}
 
 
 def front_options(importance_samples: int) -> dict[str, object]:

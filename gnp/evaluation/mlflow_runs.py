@@ -20,6 +20,7 @@ from mlflow.utils.mlflow_tags import MLFLOW_PARENT_RUN_ID, MLFLOW_RUN_NAME
 from gnp import tracking
 from gnp.atomic import open_atomic
 from gnp.config import Config
+from gnp.evaluation.beliefs import belief_params
 from gnp.evaluation.names import point_params
 from gnp.evaluation.sweep import PARENT_FILE, SweepStore, points, run_metrics, sweep_params
 
@@ -106,7 +107,8 @@ def log_points(cfg: Config, sweep_root: Path, parent: str, dataset_root: Path,
                 run_id = run.info.run_id
                 batch = [Metric(m, value, 0 if times is None else _ms(times[1]), step)
                          for m, value, step in run_metrics(metrics, family, point.key, planner)]
-                params = [Param(k, v) for k, v in point_params(family, point, planner).items()]
+                spec = belief_params(cfg.evaluation, point.importance_samples) if gnp else {}
+                params = [Param(k, v) for k, v in (point_params(family, point, planner) | spec).items()]
                 log_in_batches(client, run_id, batch, params)
                 tracking.log_dataset(client, run_id, dataset_root, "evaluation")
                 tracking.log_models(client, run_id, [fm.gnp_model_id if gnp else fm.observation_model_id])
