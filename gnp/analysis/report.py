@@ -20,8 +20,9 @@ import matplotlib.pyplot as plt
 import pandas as pd
 
 from gnp.analysis import figures, tables
-from gnp.analysis.runs import Experiment, dataset_summary, load_experiment, ui_link
+from gnp.analysis.runs import Experiment, dataset_summary, load_experiment
 from gnp.atomic import open_atomic
+from gnp.tracking import ui_address
 
 DEFAULT_UI = "http://127.0.0.1:5000"
 DEFAULT_OUT = Path("runs/reports")
@@ -116,7 +117,7 @@ def render(exp: Experiment, ui: str = DEFAULT_UI) -> str:
     s = exp.sweep
 
     def link(run_id: str | None, text: str) -> str:
-        return _a(ui_link(ui, exp.experiment_id, run_id), text)
+        return _a(ui_address(ui, exp.experiment_id, run_id), text)
 
     meta = (f'<p class="meta">{link(None, f"MLflow experiment {exp.experiment_id}")} in '
             f"<code>{html.escape(exp.tracking_uri)}</code> · sweep <code>{html.escape(s.sweep_id)}</code> "

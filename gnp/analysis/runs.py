@@ -25,7 +25,7 @@ from mlflow.utils.mlflow_tags import MLFLOW_PARENT_RUN_ID, MLFLOW_RUN_NAME
 from gnp.evaluation.front import FRONT_FILE
 from gnp.evaluation.names import STEP_METRICS, current_names
 from gnp.evaluation.parity import PARITY_FILE
-from gnp.tracking import tracking_uri as resolve_uri, ui_address
+from gnp.tracking import tracking_uri as resolve_uri
 
 TRAIN_METRICS = ("train/loss", "train/bce", "train/kl", "val/bce", "val/accuracy", "val/ap",
                  "val/ap_prior")
@@ -291,8 +291,3 @@ def dataset_summary(run: Run | None) -> pd.DataFrame:
                  "stable_fraction": m.get("stable_fraction")})
     table = pd.DataFrame(rows)
     return table.astype({"objects": "Int64", "grasps": "Int64"})
-
-
-def ui_link(base_url: str, exp_id: str, run_id: str | None = None) -> str:
-    """The `mlflow ui` address of an experiment or one of its runs (`gnp.tracking.ui_address`)."""
-    return ui_address(base_url, exp_id, run_id)

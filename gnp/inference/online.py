@@ -54,7 +54,6 @@ class OnlineGNP:
         first, *rest = _linear_layers(encoder.point_mlp)
         self._grasp_weight_t = np.ascontiguousarray(first[0][:-1])
         self._label_weight = np.ascontiguousarray(first[0][-1])
-        self._point_bias = first[1]
         self._label_bias = (first[1], first[1] + self._label_weight)
         self._point_rest = rest
         head_first, *head_rest = _linear_layers(encoder.head_mlp)
@@ -70,7 +69,7 @@ class OnlineGNP:
 
     def point_features(self, x: np.ndarray, labels: np.ndarray) -> np.ndarray:
         """`Encoder.point_features`: `x [n, Eg]`, `labels [n]` -> `[n, F]`."""
-        h = x @ self._grasp_weight_t + self._point_bias
+        h = x @ self._grasp_weight_t + self._label_bias[0]
         h += labels[:, None] * self._label_weight
         return _run(self._point_rest, h)
 
