@@ -46,9 +46,9 @@ def _bundle_digest(by_kind: dict[str, TrainResult]) -> str | None:
     """The digest of `runs/NAME-KEY/FAMILY-models.pt`, the bundle earlier versions of gnp wrote
     after each training, if it was written from these checkpoints (newer than both)."""
     gnp, obs = by_kind["gnp"], by_kind["observation"]
-    path = gnp.best_checkpoint.parent.parent.parent / f"{gnp.family}-models.pt"
+    path = gnp.checkpoint.parent.parent.parent / f"{gnp.family}-models.pt"
     try:
-        newest = max(gnp.best_checkpoint.stat().st_mtime, obs.best_checkpoint.stat().st_mtime)
+        newest = max(gnp.checkpoint.stat().st_mtime, obs.checkpoint.stat().st_mtime)
         if path.stat().st_mtime < newest:
             return None
     except OSError:

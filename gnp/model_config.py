@@ -134,6 +134,11 @@ class TrainConfig(_Strict):
     """Objects per batch."""
     patience: int | None = Field(default=None, ge=1)
     """Stop after this many epochs without a better validation BCE; None = never."""
+    checkpoint: Literal["best", "last"] = "best"
+    """Which of the GNP's checkpoints the training evaluates and registers: "best", the epoch of
+    lowest validation BCE, or "last", the last epoch's, for a fit that validation BCE does not
+    measure (the posterior objective fits q to the filter, whose gains move BCE by less than its
+    noise). The observation model always keeps its best."""
     accelerator: str = "cpu"
     """Any accelerator name Lightning accepts ("cpu", "gpu", "cuda", "mps", "auto")."""
     devices: int | str = 1
@@ -180,8 +185,8 @@ GNP_ONLY_TRAIN_FIELDS = frozenset({"kl_weight", "kl_warmup_steps", "partial_cont
                                    "synthetic_fraction", "from_observation", "kl_ramp",
                                    "rotation", "objective", "histories_per_epoch",
                                    "history_batch_size", "history_grasps", "distil_weight",
-                                   "distil_particles", "distil_histories"})
-"""TrainConfig fields of the GNP's loss alone: the observation model is trained without them."""
+                                   "distil_particles", "distil_histories", "checkpoint"})
+"""TrainConfig fields of the GNP's loss and checkpoint alone: the observation model is trained without them."""
 
 
 def observation_train_config(train: TrainConfig) -> TrainConfig:

@@ -3,6 +3,7 @@ contraction, resume after an interruption, input checks, the flow and CLI, the b
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -103,7 +104,28 @@ def test_training_is_tracked_per_epoch(trained: TrainResult, dataset: tuple[Path
     for name in PER_EPOCH:
         assert len(client.get_metric_history(trained.run_id, name)) == 30, name
     assert {f"eval/ap_ctx_{k}" for k in EVAL_CONTEXTS} | {"eval/ap_z0"} <= run.data.metrics.keys()
-    assert trained.epochs == 30 and trained.best_checkpoint.is_file()
+    assert trained.epochs == 30 and trained.checkpoint.is_file()
+
+
+def test_last_checkpoint_is_the_last_epoch_and_kept_when_asked(
+        trained: TrainResult, dataset: tuple[Path, str], uri: str, tmp_path: Path) -> None:
+    folder = trained.checkpoint.parent
+    last = torch.load(folder / "last.ckpt", map_location="cpu", weights_only=False)
+    assert last["epoch"] == trained.epochs - 1  # not the best epoch's copy (Lightning 2.6 save_last)
+    done = json.loads((folder.parent / "finished.json").read_text())
+    assert Path(done["last_checkpoint"]) == folder / "last.ckpt"
+    result = train(tiny(epochs=3, checkpoint="last"), dataset[0], "gnp", tracking_uri=uri,
+                   out_dir=tmp_path)
+    assert result.checkpoint == tmp_path / "checkpoints" / "last.ckpt"
+    kept = GNPPredictor(GNPModule.load_from_checkpoint(result.checkpoint, map_location="cpu").model.eval())
+    mlflow.set_tracking_uri(uri)
+    registered = mlflow.pytorch.load_model(result.model_uri)
+    data = GraspDataModule(dataset[0], TrainConfig(batch_size=3))
+    data.setup()
+    batch = next(iter(data.val_dataloader()))
+    args = [batch[k] for k in GNPPredictor.input_names]
+    with torch.no_grad():
+        assert torch.equal(registered(*args), kept(*args))
 
 
 def test_registered_model_reloads_with_identical_predictions(
@@ -111,7 +133,7 @@ def test_registered_model_reloads_with_identical_predictions(
     mlflow.set_tracking_uri(uri)
     assert trained.model_uri == f"models:/gnp-boxes-gnp/{trained.version}"
     reloaded = mlflow.pytorch.load_model(trained.model_uri)
-    module = GNPModule.load_from_checkpoint(trained.best_checkpoint, map_location="cpu")
+    module = GNPModule.load_from_checkpoint(trained.checkpoint, map_location="cpu")
     original = GNPPredictor(module.model.eval())
     data = GraspDataModule(dataset[0], TrainConfig(batch_size=3))
     data.setup()
@@ -253,20 +275,20 @@ def test_gnp_trains_on_synthetic_objects_of_the_trained_observation_model(
     train(cfg, dataset[0], "observation", tracking_uri=uri)
     synthetic = train(cfg, dataset[0], "gnp", tracking_uri=uri)
     real = train(tiny(epochs=2), dataset[0], "gnp", tracking_uri=uri, out_dir=tmp_path / "real")
-    weights = [GNPModule.load_from_checkpoint(r.best_checkpoint).model.state_dict()
+    weights = [GNPModule.load_from_checkpoint(r.checkpoint).model.state_dict()
                for r in (synthetic, real)]
     assert synthetic.epochs == 2
     assert any(not torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
 
     frozen = train(tiny(epochs=1, from_observation="frozen"), dataset[0], "gnp", tracking_uri=uri)
-    gnp = GNPModule.load_from_checkpoint(frozen.best_checkpoint).model
+    gnp = GNPModule.load_from_checkpoint(frozen.checkpoint).model
     observation = ObservationModule.load_from_checkpoint(
-        train(cfg, dataset[0], "observation", tracking_uri=uri).best_checkpoint).model
+        train(cfg, dataset[0], "observation", tracking_uri=uri).checkpoint).model
     assert all(torch.equal(v, observation.embedder.state_dict()[k])
                for k, v in gnp.embedder.state_dict().items())
     assert all(torch.equal(v, observation.decoder.rest.state_dict()[k])
                for k, v in gnp.decoder.rest.state_dict().items())
-    mean, std = torch.load(frozen.best_checkpoint, weights_only=False)["hyper_parameters"]["dynamics_stats"]
+    mean, std = torch.load(frozen.checkpoint, weights_only=False)["hyper_parameters"]["dynamics_stats"]
     w = observation.decoder.latent_layer.weight
     torch.testing.assert_close(gnp.decoder.latent_layer.weight, w * torch.tensor(std))
     torch.testing.assert_close(gnp.decoder.grasp_layer.bias,
@@ -385,9 +407,9 @@ def test_posterior_objective_trains_the_encoder_alone_on_synthetic_histories(
     cfg = tiny(epochs=2, from_observation="frozen", objective="posterior", histories_per_epoch=32,
                history_grasps=12, history_batch_size=8)
     observation = ObservationModule.load_from_checkpoint(
-        train(cfg, dataset[0], "observation", tracking_uri=uri).best_checkpoint).model
+        train(cfg, dataset[0], "observation", tracking_uri=uri).checkpoint).model
     result = train(cfg, dataset[0], "gnp", tracking_uri=uri)
-    gnp = GNPModule.load_from_checkpoint(result.best_checkpoint).model
+    gnp = GNPModule.load_from_checkpoint(result.checkpoint).model
     assert result.epochs == 2
     assert all(torch.equal(v, observation.embedder.state_dict()[k])
                for k, v in gnp.embedder.state_dict().items())
@@ -455,17 +477,17 @@ def test_distilled_filter_targets_are_the_filters_posteriors_on_real_histories(
                history_grasps=6, history_batch_size=8, distil_weight=1.0, distil_particles=64,
                distil_histories=2)
     observation = ObservationModule.load_from_checkpoint(
-        train(cfg, dataset[0], "observation", tracking_uri=uri).best_checkpoint).model
+        train(cfg, dataset[0], "observation", tracking_uri=uri).checkpoint).model
     result = train(cfg, dataset[0], "gnp", tracking_uri=uri)
     history = mlflow.MlflowClient(uri).get_metric_history(result.run_id, "train/distil")
     assert len(history) == 1 and torch.isfinite(torch.tensor(history[0].value))
     fit = mlflow.MlflowClient(uri).get_run(result.run_id).data.metrics
     assert fit["probe/fit_z2_t5"] >= 0 and fit["probe/fit_sd_ratio_t5"] > 0  # held-out fit to the filter
-    targets = FilterTargets(**torch.load(Path(result.best_checkpoint).parents[1] / TARGETS_FILE))
+    targets = FilterTargets(**torch.load(Path(result.checkpoint).parents[1] / TARGETS_FILE))
     objects = GraspDataset(dataset[0], "train", ("train",), ("boxes",))
     assert len(targets) == 2 * len(objects) and targets.mean.shape == (len(targets), 6, DYNAMICS_DIM)
     assert bool((targets.var > 0).all())
-    mean, std = GNPModule.load_from_checkpoint(result.best_checkpoint).dynamics_stats
+    mean, std = GNPModule.load_from_checkpoint(result.checkpoint).dynamics_stats
     item = objects[0]
     order = np.random.default_rng([cfg.seed, 0]).permutation(len(item["labels"]))[:6]
     seed = int(np.random.SeedSequence([cfg.seed, 0]).generate_state(2)[0])

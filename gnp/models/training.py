@@ -28,7 +28,8 @@ class TrainResult:
     model_uri: str
     registered_name: str
     version: str | None
-    best_checkpoint: Path
+    checkpoint: Path
+    """The checkpoint evaluated and registered (`train.checkpoint`: the best or the last epoch's)."""
     best_val_bce: float
     epochs: int
     """Epochs completed, counting those before a resume."""
@@ -68,5 +69,5 @@ def summary(results: Sequence[TrainResult]) -> str:
         lines.append(f"MLflow {results[0].tracking_uri}, experiment {results[0].experiment!r}:")
     for r in results:
         lines.append(f"  {r.family}/{r.kind}: run {r.run_id}, model {r.model_uri}, "
-                     f"{r.epochs} epochs, best val BCE {r.best_val_bce:.4f} ({r.best_checkpoint})")
+                     f"{r.epochs} epochs, best val BCE {r.best_val_bce:.4f}, kept {r.checkpoint}")
     return "\n".join(lines)

@@ -105,10 +105,10 @@ def fit_rank(spec: Path) -> None:
     L.seed_everything(cfg.seed, workers=True, verbose=False)
     module = make_module(job["kind"], cfg, data)
     logger = MLFlowLogger(tracking_uri=job["tracking_uri"], run_id=job["run_id"])
-    trainer, best = make_trainer(cfg, logger, out / CHECKPOINTS, out,
-                                 f"{job['family']}/{job['kind']}")
+    trainer, checkpoints = make_trainer(cfg, logger, out / CHECKPOINTS, out,
+                                        f"{job['family']}/{job['kind']}")
     start = None if job["start"] is None else Path(job["start"])
-    fit(trainer, best, module, data, start, out / FINISHED_FILE)
+    fit(trainer, checkpoints, module, data, start, out / FINISHED_FILE)
 
 
 def main(argv: list[str] | None = None) -> int:

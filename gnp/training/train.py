@@ -3,7 +3,7 @@
 `train` reads top to bottom as the steps of a training: check the dataset against the config,
 find the training's folder and the checkpoint to resume from, continue or start its MLflow run
 (`gnp.models.train_run`), fit (`trainer`; on several devices one process per rank, `launch`),
-evaluate the best checkpoint on the held-out grasps (`gnp.models.metrics`, the latent probe on the
+evaluate the kept checkpoint (`train.checkpoint`) on the held-out grasps (`gnp.models.metrics`, the latent probe on the
 test objects and, for the posterior objective, its fit to the filter there:
 `gnp.evaluation.posterior_fit`), and log and register the model (`gnp.models.export`,
 `train_run`). A finished training found again is returned as it is: nothing is trained,
@@ -37,7 +37,8 @@ from gnp.models.training import TrainResult
 from gnp.training.distil import filter_targets
 from gnp.training.histories import HistoriesDataModule
 from gnp.training.launch import launch
-from gnp.training.trainer import fit, make_datamodule, make_module, make_trainer, resume_point
+from gnp.training.trainer import (fit, kept_checkpoint, make_datamodule, make_module, make_trainer,
+                                  resume_point)
 
 log = logging.getLogger(__name__)
 
@@ -81,7 +82,7 @@ def _reused(cfg: Config, kind: Kind, family: str, out: Path, uri: str) -> TrainR
         kind=kind, family=family, tracking_uri=uri, experiment=cfg.name, run_id=run.info.run_id,
         model_uri=registry.version_uri(mv), registered_name=registry.registered_name(family, kind),
         version=str(mv.version),
-        best_checkpoint=Path(done["best_checkpoint"]), best_val_bce=done["best_val_bce"],
+        checkpoint=kept_checkpoint(cfg, kind, done), best_val_bce=done["best_val_bce"],
         epochs=done["epochs"],
         evaluation={k.removeprefix("eval/"): v for k, v in metrics.items() if k.startswith("eval/")},
         probe={k.removeprefix("probe/"): v for k, v in metrics.items() if k.startswith("probe/")},
@@ -126,7 +127,7 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
         return reused
     logger, new_run = train_run.run_logger(cfg, kind, family, manifest, root, out, uri,
                                            start is not None)
-    trainer, best = make_trainer(cfg, logger, ckpt_dir, out, f"{family}/{kind}", callbacks)  # checks devices
+    trainer, checkpoints = make_trainer(cfg, logger, ckpt_dir, out, f"{family}/{kind}", callbacks)  # checks devices
     if new_run:
         logger.log_hyperparams(tracking.flatten(cfg.model_dump(mode="json")))
         tracking.log_dataset(mlflow.MlflowClient(uri), logger.run_id, root, "train")
@@ -147,11 +148,11 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
             raise ConfigError("callbacks: only for a training on one device (train.devices: 1)")
         done = launch(cfg, root, kind, family, out, start, logger.run_id, uri, ranks)
     else:
-        done = fit(trainer, best, module, data, start, finished)
-    best_path, best_bce, epochs = Path(done["best_checkpoint"]), done["best_val_bce"], done["epochs"]
+        done = fit(trainer, checkpoints, module, data, start, finished)
+    kept, best_bce, epochs = kept_checkpoint(cfg, kind, done), done["best_val_bce"], done["epochs"]
 
-    # Evaluate the best checkpoint: validation grasps, and the latent probe on the test objects.
-    trained = type(module).load_from_checkpoint(best_path, map_location="cpu").model.eval()
+    # Evaluate the kept checkpoint: validation grasps, and the latent probe on the test objects.
+    trained = type(module).load_from_checkpoint(kept, map_location="cpu").model.eval()
     batches = list(data.val_dataloader())
     probe: dict[str, float] = {}
     if kind == "gnp":
@@ -171,6 +172,6 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
     return TrainResult(
         kind=kind, family=family, tracking_uri=uri, experiment=cfg.name, run_id=logger.run_id,
         model_uri=model_uri, registered_name=registry.registered_name(family, kind),
-        version=version, best_checkpoint=best_path, best_val_bce=best_bce, epochs=epochs,
+        version=version, checkpoint=kept, best_val_bce=best_bce, epochs=epochs,
         evaluation=evaluation, probe=probe,
     )

@@ -1,8 +1,9 @@
 """Lightning's side of a training: the module of a kind, its trainer, checkpoints and the fit.
 
-The trainer keeps the checkpoint with the best validation BCE and the last one (to resume
-from), stops early after `train.patience` epochs without a better one, and logs one line per
-epoch; `fit` records where the best checkpoint is in `finished.json`.
+The trainer keeps the checkpoint with the best validation BCE and the last epoch's (to resume
+from, and the weights of `train.checkpoint: last`), stops early after `train.patience` epochs
+without a better one, and logs one line per epoch; `fit` records where both are in
+`finished.json`.
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ from gnp.models.synthetic import SyntheticObjects
 from gnp.training.histories import HistoriesDataModule
 
 log = logging.getLogger(__name__)
+LAST = "last"
+"""The last epoch's checkpoint file, `last.ckpt`."""
 
 
 def make_datamodule(kind: Kind, cfg: Config, root: Path, family: str) -> GraspDataModule:
@@ -82,11 +85,22 @@ def trained_observation(cfg: Config, data: GraspDataModule) -> ObservationModel:
     return ObservationModule.load_from_checkpoint(path, map_location="cpu").model
 
 
+def kept_checkpoint(cfg: Config, kind: Kind, done: dict) -> Path:
+    """The checkpoint a finished training (`done`: its `finished.json`) evaluates and registers:
+    the GNP's `train.checkpoint`, the observation model's best."""
+    if kind != "gnp" or cfg.train.checkpoint == "best":
+        return Path(done["best_checkpoint"])
+    if "last_checkpoint" not in done:
+        raise ConfigError("train.checkpoint: 'last' needs the last epoch's checkpoint, which this "
+                          "training's finished.json (written before gnp kept it) does not name")
+    return Path(done["last_checkpoint"])
+
+
 def resume_point(module: L.LightningModule, ckpt_dir: Path) -> Path | None:
     """The newest loadable checkpoint of `ckpt_dir`, checked against the module's config on the
     fields a training's key holds (`key_train_fields`)."""
     found = sorted(ckpt_dir.glob("*.ckpt"),
-                   key=lambda p: (p.name != "last.ckpt", -p.stat().st_mtime))
+                   key=lambda p: (p.name != f"{LAST}.ckpt", -p.stat().st_mtime))
     for path in found:
         try:
             saved = torch.load(path, map_location="cpu", weights_only=False)["hyper_parameters"]
@@ -127,33 +141,44 @@ class EpochProgress(Callback):
                  ", ".join(f"{k} {v:.4f}" for k, v in sorted(values.items())))
 
 
+Checkpoints = tuple[ModelCheckpoint, ModelCheckpoint]
+"""A training's two checkpoint callbacks: the best validation BCE's, the last epoch's."""
+
+
 def make_trainer(cfg: Config, logger: MLFlowLogger, ckpt_dir: Path, out: Path, label: str,
-                 callbacks: Sequence[Callback] = ()) -> tuple[L.Trainer, ModelCheckpoint]:
+                 callbacks: Sequence[Callback] = ()) -> tuple[L.Trainer, Checkpoints]:
     """The Lightning trainer of a training (`label`: FAMILY/KIND, for its progress lines) and
-    its best-checkpoint callback."""
+    its checkpoint callbacks. `last.ckpt` is its own callback, written at every epoch's end:
+    Lightning 2.6's `save_last` writes it only in an epoch that also writes a best checkpoint,
+    so a resume would repeat every epoch since the best and the last epoch's weights be lost."""
     best = ModelCheckpoint(dirpath=ckpt_dir, filename="best-{epoch:03d}", monitor="val/bce",
-                           mode="min", save_top_k=1, save_last=True)
+                           mode="min", save_top_k=1)
+    last = ModelCheckpoint(dirpath=ckpt_dir, filename=LAST, monitor=None, save_top_k=1,
+                           enable_version_counter=False)
     stop = [] if cfg.train.patience is None else [
         EarlyStopping(monitor="val/bce", mode="min", patience=cfg.train.patience)]
     trainer = L.Trainer(
         max_epochs=cfg.train.epochs, accelerator=cfg.train.accelerator,
         devices=cfg.train.devices, strategy=cfg.train.strategy, logger=logger,
-        callbacks=[best, *stop, EpochProgress(label), *callbacks], enable_progress_bar=False,
+        callbacks=[best, last, *stop, EpochProgress(label), *callbacks], enable_progress_bar=False,
         enable_model_summary=False, num_sanity_val_steps=0, log_every_n_steps=1,
         default_root_dir=out,
     )
-    return trainer, best
+    return trainer, (best, last)
 
 
-def fit(trainer: L.Trainer, best: ModelCheckpoint, module: L.LightningModule,
+def fit(trainer: L.Trainer, checkpoints: Checkpoints, module: L.LightningModule,
         data: GraspDataModule, start: Path | None, finished: Path) -> dict:
-    """Fit (from `start` if given); rank 0 writes `finished` (best checkpoint, its BCE, epochs)."""
+    """Fit (from `start` if given); rank 0 writes `finished` (the best checkpoint, its BCE, the
+    last epoch's checkpoint, epochs)."""
+    best, last = checkpoints
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", "Checkpoint directory .* exists and is not empty")
         trainer.fit(module, datamodule=data, ckpt_path=start)
-    done = {"best_checkpoint": best.best_model_path or best.last_model_path,
+    done = {"best_checkpoint": best.best_model_path or last.best_model_path,
             "best_val_bce": float("nan") if best.best_model_score is None
             else float(best.best_model_score),
+            "last_checkpoint": last.best_model_path,
             "epochs": trainer.current_epoch}
     if trainer.is_global_zero:
         write_json(finished, done)
