@@ -68,6 +68,9 @@ class TrainConfig(_Strict):
     """Optimisation and context sampling (paper Eq. 1, docs/design.md §5)."""
 
     lr: float = Field(default=1e-3, gt=0)
+    lr_schedule: Literal["constant", "cosine"] = "constant"
+    """Adam's learning rate through the GNP's training: constant, or decayed to 0 along a cosine
+    over its steps (then `epochs` is part of the training's identity: a resume keeps it)."""
     kl_weight: float = Field(default=1.0, ge=0)
     dynamics_weight: float = Field(default=30.0, ge=0)
     """Weight of the auxiliary −log q(θ_true | D) per training object (`gnp.models.loss`,
@@ -185,7 +188,8 @@ GNP_ONLY_TRAIN_FIELDS = frozenset({"kl_weight", "kl_warmup_steps", "partial_cont
                                    "synthetic_fraction", "from_observation", "kl_ramp",
                                    "rotation", "objective", "histories_per_epoch",
                                    "history_batch_size", "history_grasps", "distil_weight",
-                                   "distil_particles", "distil_histories", "checkpoint"})
+                                   "distil_particles", "distil_histories", "checkpoint",
+                                   "lr_schedule"})
 """TrainConfig fields of the GNP's loss and checkpoint alone: the observation model is trained without them."""
 
 

@@ -21,6 +21,7 @@ from gnp.data import store
 from gnp.model_config import DYNAMICS_DIM, ModelConfig, TrainConfig
 from gnp.models.datamodule import ContextSplit, GraspDataModule
 from gnp.models.modules import GNPModule, ObservationModule
+from gnp.models.identity import train_key
 from gnp.models.export import GNPPredictor, ObservationPredictor
 from gnp.models.metrics import EVAL_CONTEXTS
 from gnp.models.training import TrainResult, summary
@@ -126,6 +127,19 @@ def test_last_checkpoint_is_the_last_epoch_and_kept_when_asked(
     args = [batch[k] for k in GNPPredictor.input_names]
     with torch.no_grad():
         assert torch.equal(registered(*args), kept(*args))
+
+
+def test_cosine_schedule_decays_the_rate_to_zero_and_keys_the_epochs(
+        dataset: tuple[Path, str], uri: str, tmp_path: Path) -> None:
+    cfg = tiny(epochs=2, lr_schedule="cosine")
+    result = train(cfg, dataset[0], "gnp", tracking_uri=uri, out_dir=tmp_path)
+    saved = torch.load(tmp_path / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
+    assert saved["optimizer_states"][0]["param_groups"][0]["lr"] == pytest.approx(0.0, abs=1e-9)
+    assert result.epochs == 2
+    manifest = json.loads((dataset[0] / "manifest.json").read_text())
+    keys = {train_key(tiny(epochs=e, lr_schedule=s), manifest["dataset_hash"])
+            for e in (2, 3) for s in ("constant", "cosine")}
+    assert len(keys) == 3  # constant: epochs resumable; cosine: each length its own training
 
 
 def test_registered_model_reloads_with_identical_predictions(
@@ -343,7 +357,6 @@ def test_train_key_and_the_standardise_field() -> None:
     """`train.dynamics_standardise` is part of a GNP's training identity only where it changes
     the weights (a dynamics term) and its value is not the one models were trained with before
     the field existed; the observation model never depends on it."""
-    from gnp.models.identity import train_key
 
     base = Config.model_validate({"name": "k", "families": [
         {"name": "boxes", "train_geometries": 1, "test_geometries": 0}]})
@@ -363,7 +376,6 @@ def test_encoder_pool_keys_the_gnp_alone_and_old_checkpoints_read_as_max(tmp_pat
     """`model.encoder_pool` at "max" (what every model had before it existed) leaves keys and
     hashes as they were; another pool keys a new GNP training, never the observation model; a
     checkpoint without the field resumes a max-pool training only."""
-    from gnp.models.identity import train_key
     from gnp.training.trainer import resume_point
 
     base = Config.model_validate({"name": "k", "families": [

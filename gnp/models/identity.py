@@ -30,7 +30,8 @@ term) and for the observation model (which does not depend on it), so those trai
 found. Fields that config hashes also leave out at their old value come from `UNHASHED_DEFAULTS`."""
 ALWAYS_KEYED = frozenset({"kl_ramp", "rotation", "objective", "histories_per_epoch",
                           "history_batch_size", "history_grasps", "distil_weight",
-                          "distil_particles", "distil_histories", "checkpoint"})
+                          "distil_particles", "distil_histories", "checkpoint",
+                          "lr_schedule"})
 """Legacy fields that change a GNP without a dynamics term too: keyed whenever not at their
 legacy value."""
 DEFAULT_ROOT = Path("runs")
@@ -46,13 +47,14 @@ def key_train_fields(train: Mapping[str, object], kind: Kind) -> dict[str, objec
     `train` (dumped before it existed) counts at its legacy value; the observation model's GNP-only
     fields count at their defaults; resumable fields are left out, and so are legacy fields at
     their legacy value; the observation model leaves out every legacy field, a GNP without a
-    dynamics term every one but `ALWAYS_KEYED`."""
+    dynamics term every one but `ALWAYS_KEYED`; `epochs` is resumable unless a cosine schedule
+    depends on it."""
     fields = {**LEGACY_TRAIN_VALUES, **train}
     if kind != "gnp":
         defaults = TrainConfig().model_dump(mode="json")
         fields |= {f: defaults[f] for f in GNP_ONLY_TRAIN_FIELDS}
-    skip = set(RESUMABLE_FIELDS) | {f for f, legacy in LEGACY_TRAIN_VALUES.items()
-                                    if fields[f] == legacy}
+    resumable = set(RESUMABLE_FIELDS) - ({"epochs"} if fields["lr_schedule"] == "cosine" else set())
+    skip = resumable | {f for f, legacy in LEGACY_TRAIN_VALUES.items() if fields[f] == legacy}
     if kind != "gnp":
         skip |= set(LEGACY_TRAIN_VALUES)
     elif fields["dynamics_weight"] == 0:

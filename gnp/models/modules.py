@@ -56,8 +56,14 @@ class _Module(L.LightningModule):
         self.val_accuracy = BinaryAccuracy()
         self.val_ap = BinaryAveragePrecision()
 
-    def configure_optimizers(self) -> torch.optim.Optimizer:
-        return torch.optim.Adam(self.parameters(), lr=self.train_config.lr)
+    def configure_optimizers(self) -> torch.optim.Optimizer | dict:
+        """Adam at `train.lr`, decayed per step along a cosine to 0 if `train.lr_schedule` asks."""
+        optimizer = torch.optim.Adam(self.parameters(), lr=self.train_config.lr)
+        if self.train_config.lr_schedule == "constant":
+            return optimizer
+        steps = int(self.trainer.estimated_stepping_batches)
+        schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=steps)
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": schedule, "interval": "step"}}
 
     def _log_validation(self, logits: Tensor, labels: Tensor) -> None:
         probs, target = logits.sigmoid().flatten(), labels.flatten().long()
