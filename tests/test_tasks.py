@@ -31,6 +31,8 @@ from gnp.config import Config
 from gnp.evaluation import runner
 from gnp.data import generate as gen
 from gnp.evaluation.front import BENCH_FILE, FRONT_FILE, front_table
+from gnp.evaluation.beliefs import belief_params
+from gnp.evaluation.demo import run_demo
 from gnp.evaluation.parity import parity_table
 from gnp.evaluation.sweep import (
     PARENT_FILE,
@@ -299,10 +301,24 @@ def test_reference_ap_is_kept_in_the_sweep_folder(cfg: Config, dataset, sweep_ro
 def test_fig10_demo_simulates_once(cfg: Config, sweep_root: Path, models, uri: str) -> None:
     table = demo_table.fn(cfg, sweep_root, models, uri)
     assert list(table["block"]) == ["block 1", "block 2"]
+    for key, value in belief_params(cfg.evaluation, None).items():  # the sweep's GNP belief
+        assert list(table[key].astype(str)) == [value, value], key
     path = sweep_root / "fig10_demo.csv"
     before = path.stat().st_mtime_ns
     pd.testing.assert_frame_equal(demo_table.fn(cfg, sweep_root, models, uri), pd.read_csv(path))
     assert path.stat().st_mtime_ns == before
+
+
+def test_fig10_demo_runs_the_configs_belief(cfg: Config, models, uri: str) -> None:
+    other = cfg.model_copy(update={"evaluation": cfg.evaluation.model_copy(update={
+        "gnp_samples": 7, "gnp_importance_samples": 16, "gnp_information_gain": "linearised"})})
+    gnp, _ = registry.load_pair(models, uri)
+    table = run_demo(other, gnp, n_adapt=2, n_trials=2, n_pool=other.evaluation.demo_pool,
+                     trial_pool=3, seed=other.seed)
+    spec = belief_params(other.evaluation, None)
+    assert spec["gnp_samples"] == "7" and spec["gnp_information_gain"] == "linearised"
+    for key, value in spec.items():
+        assert list(table[key].astype(str)) == [value, value], key
 
 
 def test_log_points_makes_timed_child_runs_once(cfg: Config, evaluated, sweep_root: Path, parent: str,

@@ -21,6 +21,8 @@ from gnp.data import store
 from gnp.model_config import DYNAMICS_DIM, ModelConfig, TrainConfig
 from gnp.models.datamodule import ContextSplit, GraspDataModule
 from gnp.models.modules import GNPModule, ObservationModule
+from gnp.evaluation.beliefs import (BELIEF_TAG, belief_params, belief_tags, describe,
+                                   registered_belief)
 from gnp.models.identity import train_key
 from gnp.models.export import GNPPredictor, ObservationPredictor
 from gnp.models.metrics import EVAL_CONTEXTS
@@ -38,7 +40,10 @@ TINY = {
     "features": {"global_points": 32, "local_points": 16},
     "model": SMALL_MODEL,
     "train": {"epochs": 30, "batch_size": 2, "lr": 3e-3},
+    "evaluation": {"gnp_samples": 9, "gnp_information_gain": "linearised"},
 }
+"""A training of a tiny dataset; its evaluation section names a belief other than the defaults,
+which the registered GNP version carries."""
 PER_EPOCH = ("train/loss", "train/bce", "train/kl", "val/bce", "val/accuracy", "val/ap")
 
 
@@ -140,6 +145,15 @@ def test_cosine_schedule_decays_the_rate_to_zero_and_keys_the_epochs(
     keys = {train_key(tiny(epochs=e, lr_schedule=s), manifest["dataset_hash"])
             for e in (2, 3) for s in ("constant", "cosine")}
     assert len(keys) == 3  # constant: epochs resumable; cosine: each length its own training
+
+
+def test_registered_gnp_carries_its_belief_and_a_robot_builds_it(
+        trained: TrainResult, uri: str) -> None:
+    cfg = tiny()
+    version = mlflow.MlflowClient(uri).get_model_version(trained.registered_name, trained.version)
+    assert {k: v for k, v in version.tags.items() if k.startswith(BELIEF_TAG)} == belief_tags(cfg.evaluation)
+    belief = registered_belief(trained.model_uri, uri)
+    assert describe(belief) == belief_params(cfg.evaluation, None)
 
 
 def test_registered_model_reloads_with_identical_predictions(

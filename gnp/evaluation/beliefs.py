@@ -1,17 +1,23 @@
 """The GNP belief of a sweep, built in one place from the config's `evaluation` section.
 
-The sweep (`gnp.evaluation.runner.run`), the timing bench (`gnp.bench.inference`) and the Fig. 10
-demo build their `AmortizedBelief` here, so that an option added to it reaches all three through
-one line of `gnp_belief`.
+The sweep (`gnp.evaluation.runner.run`), the timing bench (`gnp.bench.inference`), the Fig. 10
+demo and a robot (`registered_belief`) build their `AmortizedBelief` here, so that an option
+added to it reaches all four through one line of `gnp_belief`. The belief's spec — how many
+draws predict, refinement steps, importance samples, the information-gain estimator — is
+written with every registered GNP version (`belief_tags`), so that a robot loading the model
+gets the belief its config's sweep evaluated.
 """
 
 from __future__ import annotations
 
+import mlflow
 from torch import Tensor
 
-from gnp.config import EvaluationConfig
+from gnp.config import ConfigError, EvaluationConfig
 from gnp.inference.amortized import AmortizedBelief
 from gnp.inference.belief import AmortizedModel
+from gnp.inference.models import GNPModel
+from gnp.models import registry
 
 ONE_PASS: dict[str, object] = {"refine_steps": 0, "importance_samples": 0, "information_gain": "encoder"}
 """Overrides that leave the encoder's posterior alone: the paper's one-pass belief."""
@@ -42,6 +48,40 @@ def belief_params(evaluation: EvaluationConfig, importance_samples: int | None) 
     return {"gnp_samples": str(options["n_samples"]), "gnp_refine_steps": str(options["refine_steps"]),
             "gnp_importance_samples": str(options["importance_samples"]),
             "gnp_information_gain": str(options["information_gain"])}
+
+
+BELIEF_TAG = "gnp.belief."
+"""Prefix of a registered GNP version's tags that hold its belief's spec (`belief_tags`)."""
+
+
+def belief_tags(evaluation: EvaluationConfig) -> dict[str, str]:
+    """The spec of the GNP belief `evaluation` configures, as model-version tags
+    (`gnp.belief.gnp_samples`, ...): the `belief_params` of the sweep's own GNP."""
+    return {BELIEF_TAG + k: v for k, v in belief_params(evaluation, None).items()}
+
+
+def describe(belief: AmortizedBelief) -> dict[str, str]:
+    """A built belief's spec, read off the belief, with `belief_params`' keys and formatting."""
+    return {"gnp_samples": str(belief.n_samples), "gnp_refine_steps": str(belief.refine_steps),
+            "gnp_importance_samples": str(belief.importance_samples),
+            "gnp_information_gain": str(belief.information_gain)}
+
+
+def registered_belief(model_uri: str, tracking_uri: str | None = None, seed: int = 0,
+                      prior_box: tuple[Tensor, Tensor] | None = None) -> AmortizedBelief:
+    """The belief of a registered GNP (`models:/gnp-FAMILY-gnp/VERSION` or `@ALIAS`), as its
+    version's `gnp.belief.*` tags specify it: what a robot runs. `ConfigError` for a version
+    registered before those tags were written (build it with `gnp_belief` and the config)."""
+    store = registry.registry_store(tracking_uri)
+    version = registry.get_version(mlflow.MlflowClient(store, store), model_uri)
+    spec = {k.removeprefix(BELIEF_TAG): v for k, v in version.tags.items() if k.startswith(BELIEF_TAG)}
+    if not spec:
+        raise ConfigError(f"{model_uri}: version {version.version} carries no {BELIEF_TAG}* tags "
+                          "(registered before gnp wrote them): build its belief with "
+                          "gnp.evaluation.beliefs.gnp_belief(config.evaluation, GNPModel(gnp))")
+    evaluation = EvaluationConfig.model_validate_strings(spec)
+    gnp = registry.load_model(registry.version_uri(version), tracking_uri)
+    return gnp_belief(evaluation, GNPModel(gnp), seed, prior_box)
 
 
 def front_options(importance_samples: int) -> dict[str, object]:

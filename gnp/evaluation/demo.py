@@ -5,7 +5,8 @@ into an adaptation pool and a test pool. Success over 20 test trials — each tr
 `trial_pool` test candidates — is measured for the geometry-only baseline (a random antipodal
 grasp, what the paper's @0 column ran), for the GNP with no adaptation, and for the GNP after
 10 information-gain adaptation grasps (the paper's @10 column). The GNP belief is the one the
-config's `evaluation` section sets (`gnp.evaluation.beliefs`), its importance weights' prior N(0, I).
+config's `evaluation` section sets (`gnp.evaluation.beliefs`), its importance weights' prior N(0, I);
+each row names it (`describe`: gnp_samples, gnp_refine_steps, ...).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import torch
 from gnp.acquisition import choose
 from gnp.config import Config, GraspConfig
 from gnp.data.features import dense_cloud, global_cloud, grasp_vectors, local_clouds
-from gnp.evaluation.beliefs import gnp_belief
+from gnp.evaluation.beliefs import describe, gnp_belief
 from gnp.inference.models import GNPModel
 from gnp.models.gnp import GNP
 from gnp.objects import Dynamics, make_box
@@ -90,6 +91,6 @@ def run_demo(cfg: Config, gnp: GNP, n_adapt: int = 10, n_trials: int = 20, n_poo
             "stable_fraction_5N": float(labels.mean()),
             "success_at0_geometry": f"{baseline}/{n_trials}", "success_at0_gnp": f"{at0}/{n_trials}",
             f"success_at{n_adapt}_gnp": f"{success(model_choice)}/{n_trials}",
-            "paper_at0": block.paper_at0, "paper_at10": block.paper_at10,
+            "paper_at0": block.paper_at0, "paper_at10": block.paper_at10, **describe(belief),
         })
     return pd.DataFrame(rows)

@@ -103,10 +103,11 @@ def finished_run(cfg: Config, kind: Kind, family: str, out: Path,
 
 def record(cfg: Config, kind: Kind, family: str, dataset_hash: str, run_id: str, uri: str,
            model: GNP | ObservationModel, example_batch: Batch, evaluation: dict[str, float],
-           probe: dict[str, float], best_val_bce: float) -> tuple[str | None, str]:
+           probe: dict[str, float], best_val_bce: float, tags: dict[str, str] | None = None
+           ) -> tuple[str | None, str]:
     """Log the evaluation (`eval/*`, `probe/*`, `best/val_bce`) and the model in the training's
-    run, and tag its new registered version with the training's identity; returns the version
-    and the model's URI."""
+    run, and tag its new registered version with the training's identity and `tags`; returns
+    the version and the model's URI."""
     name = registry.registered_name(family, kind)
     mlflow.set_tracking_uri(uri)
     with mlflow.start_run(run_id=run_id):
@@ -124,5 +125,5 @@ def record(cfg: Config, kind: Kind, family: str, dataset_hash: str, run_id: str,
     registry.tag_version(client, client.get_model_version(name, version), {
         **tracking.lineage_tags(cfg), "gnp.train_key": train_key(cfg, dataset_hash, kind),
         "gnp.dataset_hash": dataset_hash, "gnp.config_name": cfg.name,
-        "gnp.weights_sha256": registry.weights_digest(model)}, cfg.name)
+        "gnp.weights_sha256": registry.weights_digest(model), **(tags or {})}, cfg.name)
     return version, f"models:/{name}/{version}"

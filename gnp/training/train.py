@@ -26,6 +26,7 @@ from lightning.pytorch.callbacks import Callback
 from gnp import tracking
 from gnp.config import Config, ConfigError
 from gnp.data.dataset import GraspDataset
+from gnp.evaluation.beliefs import belief_tags
 from gnp.evaluation.posterior_fit import posterior_fit
 from gnp.evaluation.probe import latent_probe
 from gnp.models import registry, train_run
@@ -168,7 +169,8 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
     # Log the evaluation and the model in the run, and register it.
     version, model_uri = train_run.record(cfg, kind, family, manifest["dataset_hash"],
                                           logger.run_id, uri, trained, batches[0], evaluation,
-                                          probe, best_bce)
+                                          probe, best_bce,
+                                          belief_tags(cfg.evaluation) if kind == "gnp" else None)
     return TrainResult(
         kind=kind, family=family, tracking_uri=uri, experiment=cfg.name, run_id=logger.run_id,
         model_uri=model_uri, registered_name=registry.registered_name(family, kind),
