@@ -208,6 +208,7 @@ def task_runner(runner: RunnerConfig, workers: int | None = None) -> TaskRunner:
 
 def _restarting_runner_class():
     import concurrent.futures
+    import multiprocessing
     import threading
     from concurrent.futures.process import BrokenProcessPool
 
@@ -235,7 +236,8 @@ def _restarting_runner_class():
         `ProcessPoolTaskRunner` (public API only) and, when it breaks, starts a fresh one and
         submits those tasks again (as new task runs; the lost ones are marked Crashed in
         Prefect), up to `restarts` times per task. Tasks keep their own `retries` for errors
-        they raise. Broken pools are closed with the runner.
+        they raise. Broken pools are closed with the runner; on an exception through the runner
+        (Ctrl-C, SIGTERM) its workers are terminated rather than waited for.
         """
 
         restarts = 2
@@ -268,6 +270,12 @@ def _restarting_runner_class():
             return self
 
         def __exit__(self, *exc) -> None:
+            if exc[0] is not None:
+                # Unwinding (Ctrl-C, SIGTERM through gnp.cli, an error): the pools' shutdown
+                # would wait for every running task, a sweep shard for many minutes. Stop this
+                # process's worker processes first (all of its multiprocessing children).
+                for child in multiprocessing.active_children():
+                    child.terminate()
             for pool in reversed(self._pools):
                 pool.__exit__(*exc)
             self._pools = []

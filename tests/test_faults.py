@@ -186,6 +186,52 @@ def test_two_sweeps_with_the_same_id_make_one_parent_run(cfg, dataset, tmp_path,
     assert len(client.search_runs([experiment], "tags.`gnp.sweep_id` = 'race'")) == 1
 
 
+STALLED_FLOW = """
+import os, signal, sys, time
+from pathlib import Path
+from prefect import flow, task
+from gnp.cli import _exit_on_sigterm
+from gnp.config import RunnerConfig
+from gnp.runtime import task_runner
+
+@task
+def stall(marker: str) -> None:
+    Path(marker).write_text(str(os.getpid()))
+    time.sleep(600)
+
+@flow(task_runner=task_runner(RunnerConfig(kind="process", workers=1)))
+def stalled(marker: str) -> None:
+    stall.submit(marker).result()
+
+if __name__ == "__main__":
+    signal.signal(signal.SIGTERM, _exit_on_sigterm)
+    stalled(sys.argv[1])
+"""
+
+
+def test_sigterm_stops_a_flow_without_waiting_for_its_running_tasks(prefect_harness, tmp_path):
+    """SIGTERM to a command whose flow runs a 10-minute task on the process pool ends the
+    command and the task's worker (not after the task: the pool's shutdown would wait for it)."""
+    import psutil
+
+    script, marker = tmp_path / "stalled.py", tmp_path / "worker.pid"
+    script.write_text(STALLED_FLOW)
+    proc = subprocess.Popen([sys.executable, str(script), str(marker)], cwd=ROOT)
+    try:
+        deadline = time.monotonic() + 180
+        while not marker.is_file() and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.2)
+        assert marker.is_file(), "the task never started"
+        worker = int(marker.read_text())
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=120) == 128 + signal.SIGTERM
+        psutil.wait_procs([psutil.Process(worker)] if psutil.pid_exists(worker) else [], timeout=30)
+        assert not psutil.pid_exists(worker) or psutil.Process(worker).status() == psutil.STATUS_ZOMBIE
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
 def test_a_killed_process_pool_worker_is_retried_in_place(prefect_harness, cfg, tmp_path):
     import threading
 
