@@ -31,9 +31,9 @@ HASHES: dict[str, tuple[str, str]] = {
     "boxes_cpu_dynamics_synthetic_frozen_512": ("b210574e04a5ab8a", "5376073e21c3f144"),
     "boxes_cpu_dynamics_synthetic_frozen_small_t": ("8ac67aa3ec3ea2d0", "5376073e21c3f144"),
     "boxes_cpu_distil": ("cfa03acd719d1ca6", "5376073e21c3f144"),
-    "boxes_cpu_distil_seed1": ("bd23ac7741da50ab", "0f6ef537239fdaa9"),
     "boxes_cpu_distil_last": ("72a52d5a493620f7", "5376073e21c3f144"),
     "boxes_cpu_distil_long": ("8bbfbf5b957e9d9c", "5376073e21c3f144"),
+    "boxes_cpu_distil_long_seed1": ("7089fd9b1d025d30", "0f6ef537239fdaa9"),
     "boxes_cpu_elbo": ("1cf4eabedacd24b4", "5376073e21c3f144"),
     "boxes_cpu_posterior": ("ef9b86ac2590e282", "5376073e21c3f144"),
     "boxes_cpu_posterior_seed1": ("775b085913e524a0", "0f6ef537239fdaa9"),
@@ -83,10 +83,10 @@ VARIANTS: dict[str, tuple[str, set[str]]] = {
     "boxes_cpu_distil": ("boxes_cpu_posterior", {"name", "train.distil_weight", "train.distil_particles",
                                                  "train.distil_histories", "train.epochs", "train.patience",
                                                  "evaluation.gnp_information_gain"}),
-    "boxes_cpu_distil_seed1": ("boxes_cpu_distil", {"name", "seed", "families"}),
     "boxes_cpu_distil_last": ("boxes_cpu_distil", {"name", "train.epochs", "train.checkpoint"}),
     "boxes_cpu_distil_long": ("boxes_cpu_distil", {"name", "train.epochs", "train.lr_schedule",
                                                    "train.checkpoint"}),
+    "boxes_cpu_distil_long_seed1": ("boxes_cpu_distil_long", {"name", "seed", "families"}),
 }
 """Ablations that repeat another ablation's settings (an ablation extends no ablation) and must
 differ from it only in these fields (dotted; a group covers its fields): an edit to the one that

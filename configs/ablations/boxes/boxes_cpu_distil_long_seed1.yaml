@@ -1,8 +1,8 @@
-# boxes_cpu_distil on a second dataset: seed 1 and a third of the training geometries (83 × 4
-# objects), the same 50 × 4 test objects' sizes; the same sections as boxes_cpu_distil.yaml
+# boxes_cpu_distil_long on a second dataset: seed 1 and a third of the training geometries (83 × 4
+# objects), the same 50 × 4 test objects' sizes; the same sections as boxes_cpu_distil_long.yaml
 # (tests/test_configs.py checks that the two differ only in name, seed and families).
 extends: ../../boxes_cpu.yaml
-name: boxes_cpu_distil_seed1
+name: boxes_cpu_distil_long_seed1
 seed: 1
 families:
   - name: boxes
@@ -21,8 +21,10 @@ train:
   distil_weight: 1.0
   distil_particles: 1000
   distil_histories: 8
-  epochs: 40
+  epochs: 120
+  lr_schedule: cosine
   patience: null
+  checkpoint: last
 evaluation:
   gnp_information_gain: linearised
   front_importance_samples: [32, 128, 512, 2048]
