@@ -19,5 +19,6 @@ setup: $(VENV)/.installed
 run: setup
 	$(VENV)/bin/gnp pipeline $(CONFIG)
 
+# The suite runs on two processes (pytest-xdist), each test file on one, so module fixtures are built once.
 test: setup
-	$(PY) -m pytest
+	$(PY) -m pytest -n 2 --dist loadfile
