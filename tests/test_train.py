@@ -51,6 +51,13 @@ def tiny(**train: object) -> Config:
     return Config.model_validate({**TINY, "train": {**TINY["train"], **train}})
 
 
+def val_batch(root: Path) -> dict:
+    """The first validation batch (3 objects) of the dataset at `root`: a reloaded model's input."""
+    data = GraspDataModule(root, TrainConfig(batch_size=3))
+    data.setup()
+    return next(iter(data.val_dataloader()))
+
+
 @pytest.fixture(scope="module")
 def uri(tmp_path_factory: pytest.TempPathFactory) -> str:
     """One MLflow store for the module (creating a SQLite store takes seconds)."""
@@ -126,9 +133,7 @@ def test_last_checkpoint_is_the_last_epoch_and_kept_when_asked(
     kept = GNPPredictor(GNPModule.load_from_checkpoint(result.checkpoint, map_location="cpu").model.eval())
     mlflow.set_tracking_uri(uri)
     registered = mlflow.pytorch.load_model(result.model_uri)
-    data = GraspDataModule(dataset[0], TrainConfig(batch_size=3))
-    data.setup()
-    batch = next(iter(data.val_dataloader()))
+    batch = val_batch(dataset[0])
     args = [batch[k] for k in GNPPredictor.input_names]
     with torch.no_grad():
         assert torch.equal(registered(*args), kept(*args))
@@ -163,9 +168,7 @@ def test_registered_model_reloads_with_identical_predictions(
     reloaded = mlflow.pytorch.load_model(trained.model_uri)
     module = GNPModule.load_from_checkpoint(trained.checkpoint, map_location="cpu")
     original = GNPPredictor(module.model.eval())
-    data = GraspDataModule(dataset[0], TrainConfig(batch_size=3))
-    data.setup()
-    batch = next(iter(data.val_dataloader()))
+    batch = val_batch(dataset[0])
     with torch.no_grad():
         for n_objects, n_context in ((3, 50), (1, 7), (2, 1)):
             args = [batch[k][:n_objects] for k in GNPPredictor.input_names]
@@ -343,9 +346,7 @@ def test_cli_trains_both_models_with_the_flow(prefect_harness, dataset: tuple[Pa
     reloaded = mlflow.pytorch.load_model("models:/gnp-boxes-observation/1")
     best = next((tmp_path / "runs").glob("tiny-train-*/boxes-observation/checkpoints/best-*.ckpt"))
     original = ObservationPredictor(ObservationModule.load_from_checkpoint(best).model.eval())
-    data = GraspDataModule(dataset[0], TrainConfig(batch_size=3))
-    data.setup()
-    batch = next(iter(data.val_dataloader()))
+    batch = val_batch(dataset[0])
     args = [batch[k] for k in ObservationPredictor.input_names]
     with torch.no_grad():
         assert torch.equal(reloaded(*args), original(*args))

@@ -44,7 +44,11 @@ def belief_params(evaluation: EvaluationConfig, importance_samples: int | None) 
     None) or a GNP of the front with K draws, as the runner builds them, so that two different
     GNP beliefs never log the same params under `belief = gnp`."""
     front = {} if importance_samples is None else front_options(importance_samples)
-    options = belief_options(evaluation, **front)
+    return _params(belief_options(evaluation, **front))
+
+
+def _params(options: dict[str, object]) -> dict[str, str]:
+    """`AmortizedBelief` options as the `gnp_*` params and tags that name a belief."""
     return {"gnp_samples": str(options["n_samples"]), "gnp_refine_steps": str(options["refine_steps"]),
             "gnp_importance_samples": str(options["importance_samples"]),
             "gnp_information_gain": str(options["information_gain"])}
@@ -62,9 +66,9 @@ def belief_tags(evaluation: EvaluationConfig) -> dict[str, str]:
 
 def describe(belief: AmortizedBelief) -> dict[str, str]:
     """A built belief's spec, read off the belief, with `belief_params`' keys and formatting."""
-    return {"gnp_samples": str(belief.n_samples), "gnp_refine_steps": str(belief.refine_steps),
-            "gnp_importance_samples": str(belief.importance_samples),
-            "gnp_information_gain": str(belief.information_gain)}
+    return _params({"n_samples": belief.n_samples, "refine_steps": belief.refine_steps,
+                    "importance_samples": belief.importance_samples,
+                    "information_gain": belief.information_gain})
 
 
 def registered_belief(model_uri: str, tracking_uri: str | None = None, seed: int = 0,
