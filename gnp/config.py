@@ -250,7 +250,7 @@ RUNTIME_FIELDS: dict[str, object] = {"runner": True, "objects_per_chunk": True,
 
 
 UNHASHED_DEFAULTS: dict[str, dict[str, object]] = {
-    "model": {"encoder_pool": "max"},
+    "model": {"encoder_pool": "max", "encoder_covariance": "diagonal"},
     "train": {"synthetic_fraction": 0.0, "from_observation": "no", "kl_ramp": None,
               "rotation": "none", "objective": "elbo", "histories_per_epoch": 16384,
               "history_batch_size": 64, "history_grasps": 25, "distil_weight": 0.0,
@@ -315,6 +315,9 @@ class Config(_Strict):
             raise ValueError(f"train.dynamics_weight: needs model.latent_dim >= "
                              f"{self.model.dynamics_dim} (the dynamics it supervises), got "
                              f"{self.model.latent_dim}")
+        if self.model.encoder_covariance == "full" and self.evaluation.gnp_refine_steps:
+            raise ValueError("evaluation.gnp_refine_steps: refining works on a diagonal q, and "
+                             "model.encoder_covariance is 'full'")
         return self
 
     def hash(self, *, include: set[str] | None = None) -> str:

@@ -20,6 +20,8 @@ Rotation = Literal["none", "z", "any"]
 """`TrainConfig.rotation`: none, about the vertical axis, or uniform on SO(3)."""
 Pool = Literal["max", "mean", "max_mean"]
 """`ModelConfig.encoder_pool`: how the set encoder pools its grasps (`components/encoder.py`)."""
+Covariance = Literal["diagonal", "full"]
+"""`ModelConfig.encoder_covariance`: q's Gaussian family (`components/gaussian.py`)."""
 
 
 class _Strict(BaseModel):
@@ -42,12 +44,15 @@ class ModelConfig(_Strict):
     encoder_pool: Pool = "max"
     """How the set encoder pools its grasps: "max" (the paper's PointNet), "mean" (sum and
     count, so that agreeing evidence accumulates) or "max_mean" (both; docs/design.md §5)."""
+    encoder_covariance: Covariance = "diagonal"
+    """q's Gaussian family: "diagonal" (the paper's) or "full" (a Cholesky factor, which carries
+    the correlations of the filter's posterior between the dynamics; docs/design.md §5)."""
     decoder_widths: Widths = Field(default=(128, 64), min_length=1)
     """Hidden layers of the decoder; the first one is split into grasp and latent parts."""
 
 
 GNP_ONLY_MODEL_FIELDS = frozenset({"latent_dim", "encoder_widths", "encoder_head_widths",
-                                   "encoder_pool"})
+                                   "encoder_pool", "encoder_covariance"})
 """ModelConfig fields of the GNP's latent and encoder: the observation model has neither."""
 
 

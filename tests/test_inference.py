@@ -11,7 +11,6 @@ import torch
 from inference_toys import HIGH, LOW, Grid, Logistic, ToyGNP, train
 
 from gnp.inference import AmortizedBelief, DegenerateWeightsWarning, ParticleFilter
-from gnp.inference.amortized import gaussian_entropy
 from gnp.inference.importance import effective_sample_size, importance_sample, log_prior
 from gnp.inference.moves import IndependentMH, RandomWalkMH, fit_gaussian
 from gnp.inference.resampling import ess, normalise, support, systematic
@@ -197,12 +196,6 @@ def test_incremental_updates_equal_one_pass_over_the_history():
     assert belief.n_observed == 12
     belief.reset()
     assert torch.equal(belief.posterior()[1], torch.ones(2)) and belief.pooled is None
-
-
-def test_gaussian_entropy_closed_form():
-    sigma = torch.tensor([[0.5, 2.0, 1e-3]])
-    expected = torch.distributions.Normal(torch.zeros(3), sigma).entropy().sum(-1).double()
-    assert torch.allclose(gaussian_entropy(sigma), expected)
 
 
 def test_amortized_predict_monte_carlo_and_posterior_mean():

@@ -15,7 +15,7 @@ decoder pass over the pool: the posterior it scores is then the one that predict
 μ ± √d σᵢ eᵢ with equal weights: deterministic, exact in q's first two moments, and one decoder
 pass over 2d latents × M candidates. `information_gain="linearised"` is the cheapest: the
 decoder's logit of each candidate linearised in z at q's mean (its exact gradient there, the
-network being piecewise linear) makes the logit Gaussian under q, N(f(μ), Σᵢ Jᵢ² σᵢ²), whose
+network being piecewise linear) makes the logit Gaussian under q, N(f(μ), Jᵀ Σ J), whose
 mutual information with the outcome is a one-dimensional integral
 (`gnp.acquisition.bald.logit_gaussian_mutual_information`, by quadrature): one decoder pass
 over the M candidates at one latent, and one backward product per layer.
@@ -27,7 +27,8 @@ import torch
 from torch import Tensor
 
 from gnp.acquisition.bald import logit_gaussian_mutual_information, mutual_information
-from gnp.inference.amortized import AmortizedBelief, gaussian_entropy
+from gnp.inference.amortized import AmortizedBelief
+from gnp.models.components import gaussian
 
 
 @torch.inference_mode()
@@ -39,7 +40,7 @@ def posterior_entropies(belief: AmortizedBelief, candidates: Tensor) -> Tensor:
         pooled = model.pool(features.unsqueeze(-2))
     else:
         pooled = model.extend(belief.pooled.expand(2, -1), features)
-    return gaussian_entropy(model.head(pooled)[1])
+    return gaussian.entropy(*model.head(pooled))
 
 
 @torch.inference_mode()
@@ -54,9 +55,9 @@ def score(
         raise TypeError(f"info_gain needs an AmortizedBelief, got {type(belief).__name__}")
     belief.validate(candidates, "candidate pool")
     if belief.information_gain == "linearised":
-        mu, sigma = belief.posterior()
+        mu, scale = belief.posterior()
         logit, grad = belief.model.linearised_logits(candidates, mu)
-        return logit_gaussian_mutual_information(logit, (grad * grad) @ (sigma * sigma))
+        return logit_gaussian_mutual_information(logit, gaussian.variance_along(mu, scale, grad))
     if belief.information_gain in ("weighted", "unscented"):
         if belief.information_gain == "weighted":
             z, w = belief.weighted_draws()

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import torch
 
+from gnp.models.components import gaussian
 from gnp.models.distil import FilterTargets
 from gnp.models.gnp import GNP
 from gnp.models.histories import prefix_posteriors
@@ -26,10 +27,10 @@ FIT_STEPS = (1, 5, 10, 25)
 def posterior_fit(model: GNP, targets: FilterTargets, steps: Sequence[int] = FIT_STEPS) -> dict[str, float]:
     """`fit_z2_tT` and `fit_sd_ratio_tT` for each T in `steps` (up to the histories' length) of
     q's posterior against the filter's (`targets`, standardised as the latent)."""
-    mu, sigma = prefix_posteriors(model.eval().encoder, targets.grasps, targets.labels)
-    d = targets.mean.shape[-1]
-    z2 = ((mu[..., :d] - targets.mean) ** 2 / targets.var).mean(-1)
-    ratio = (sigma[..., :d] / targets.var.sqrt()).mean(-1)
+    mu, scale = prefix_posteriors(model.eval().encoder, targets.grasps, targets.labels)
+    mu, scale = gaussian.leading(mu, scale, targets.mean.shape[-1])
+    z2 = ((mu - targets.mean) ** 2 / targets.var).mean(-1)
+    ratio = (gaussian.marginal_std(mu, scale) / targets.var.sqrt()).mean(-1)
     out = {}
     for t in steps:
         if t <= targets.mean.shape[1]:

@@ -7,23 +7,16 @@ posterior is still exactly head(pool(all grasps)).
 
 from __future__ import annotations
 
-import math
-
 import torch
 from torch import Tensor
 
 from gnp.inference.belief import AmortizedModel, Belief, check_grasps, check_labels
 from gnp.inference.importance import effective_sample_size, importance_sample
 from gnp.inference.refine import refine
+from gnp.models.components import gaussian
 
 PREDICT_METHODS = ("mc", "mean")
 INFORMATION_GAINS = ("encoder", "weighted", "unscented", "linearised")
-
-
-def gaussian_entropy(sigma: Tensor) -> Tensor:
-    """Entropy (nats, float64) of diagonal Gaussians with standard deviations `sigma [..., d]`."""
-    sigma = sigma.to(torch.float64)
-    return 0.5 * sigma.shape[-1] * math.log(2 * math.pi * math.e) + sigma.log().sum(-1)
 
 
 class AmortizedBelief(Belief):
@@ -46,6 +39,8 @@ class AmortizedBelief(Belief):
     decoder's logit linearised in z at q's mean (one decoder pass over the pool at one latent).
     `prior_box` = (low, high) over the first latent dims makes the prior uniform there (the
     particle filter's, for a latent that reads as the standardised dynamics); None = N(0, I).
+    q is the model's Gaussian family, diagonal or full-covariance (`gnp.models.components.
+    gaussian`); refining needs the diagonal one.
     """
 
     def __init__(
@@ -64,6 +59,9 @@ class AmortizedBelief(Belief):
         if information_gain not in INFORMATION_GAINS:
             raise ValueError(f"information_gain must be one of {INFORMATION_GAINS}, "
                              f"got {information_gain!r}")
+        if refine_steps and gaussian.is_full(*model.prior(())):
+            raise ValueError("refine_steps refines a diagonal q: this model's encoder has a full "
+                             "covariance (model.encoder_covariance)")
         if information_gain == "weighted" and not importance_samples:
             raise ValueError("information_gain 'weighted' measures the importance-weighted draws: "
                              "needs importance_samples > 0")
@@ -84,14 +82,14 @@ class AmortizedBelief(Belief):
         self.n_observed = 0
         self._dx: int | None = None
         self._history: list[tuple[Tensor, Tensor]] = []
-        self._mu, self._sigma = self.model.prior(())
+        self._mu, self._scale = self.model.prior(())
         self._draws: Tensor | None = None
         self._weights: Tensor | None = None
 
     def update(self, grasps: Tensor, labels: Tensor) -> None:
         n = self.validate(grasps)
         labels = check_labels(labels, n, grasps.dtype)
-        self.pooled, self._mu, self._sigma = self.model.observe(self.pooled, grasps, labels)
+        self.pooled, self._mu, self._scale = self.model.observe(self.pooled, grasps, labels)
         self.n_observed += n
         self._dx = grasps.shape[1]
         if not (self.refine_steps or self.importance_samples):
@@ -99,17 +97,18 @@ class AmortizedBelief(Belief):
         self._history.append((grasps.detach(), labels.detach()))
         history = [torch.cat(parts) for parts in zip(*self._history)]
         if self.refine_steps:
-            self._mu, self._sigma = refine(self.model, *history, self._mu, self._sigma,
+            self._mu, self._scale = refine(self.model, *history, self._mu, self._scale,
                                            self.refine_steps, self.generator)
         if self.importance_samples:
             with torch.inference_mode():
                 self._draws, self._weights = importance_sample(
-                    self.model, *history, self._mu, self._sigma, self.importance_samples,
+                    self.model, *history, self._mu, self._scale, self.importance_samples,
                     self.generator, self.prior_box)
 
     def posterior(self) -> tuple[Tensor, Tensor]:
-        """`(mu, sigma)` `[d]` of q(z | D) for the whole history (the prior when it is empty)."""
-        return self._mu, self._sigma
+        """`(mu, scale)` of q(z | D) for the whole history (the prior when it is empty): `mu [d]`
+        and σ `[d]` or L `[d, d]` (`gnp.models.components.gaussian`)."""
+        return self._mu, self._scale
 
     def mean(self) -> Tensor:
         if self._draws is not None:
@@ -121,7 +120,7 @@ class AmortizedBelief(Belief):
             idx = torch.multinomial(self._weights, n, replacement=True, generator=self.generator)
             return self._draws[idx]
         eps = torch.randn(n, self._mu.shape[-1], generator=self.generator, dtype=self._mu.dtype)
-        return self._mu + self._sigma * eps
+        return gaussian.draws(self._mu, self._scale, eps)
 
     def weighted_draws(self) -> tuple[Tensor, Tensor]:
         """The importance-weighted draws `[K, d]` and their weights `[K]` (float64); before any
@@ -133,7 +132,7 @@ class AmortizedBelief(Belief):
 
     def entropy(self) -> float:
         """Entropy of q (the encoder's Gaussian, refined if asked), also with importance weights."""
-        return float(gaussian_entropy(self._sigma))
+        return float(gaussian.entropy(self._mu, self._scale))
 
     def ess(self) -> float | None:
         """Effective sample size of the importance weights; None without them (or grasps)."""
@@ -159,12 +158,9 @@ class AmortizedBelief(Belief):
         return self.probabilities(self.sample(n_samples or self.n_samples), grasps).mean(0)
 
     def sigma_points(self) -> Tensor:
-        """q's 2d sigma points `[2d, d]`, μ ± √d σᵢ eᵢ: with equal weights their mean and
-        covariance are q's exactly."""
-        mu, sigma = self._mu, self._sigma
-        d = mu.shape[-1]
-        offsets = torch.diag_embed(sigma * math.sqrt(d))
-        return torch.cat([mu + offsets, mu - offsets])
+        """q's 2d sigma points `[2d, d]` (`gaussian.sigma_points`): with equal weights their
+        mean and covariance are q's exactly."""
+        return gaussian.sigma_points(self._mu, self._scale)
 
     def validate(self, grasps: Tensor, what: str = "grasps") -> int:
         """Number of grasps in `[n, Dx]` embeddings; ValueError on an empty or misshapen tensor."""

@@ -36,15 +36,16 @@ class AmortizedModel(Protocol):
         """`pooled [..., S]`, `new_features [..., M, F]` -> `[..., M, S]`: pool(D ∪ {a}) per a."""
 
     def head(self, pooled: Tensor) -> tuple[Tensor, Tensor]:
-        """`[..., S]` -> `(mu, sigma)` `[..., d]` of the diagonal Gaussian q(z | D)."""
+        """`[..., S]` -> `(mu, scale)` of the Gaussian q(z | D): `mu [..., d]`, σ `[..., d]` or L
+        `[..., d, d]` (`gnp.models.components.gaussian`)."""
 
     def observe(self, pooled: Tensor | None, x: Tensor, labels: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """A belief's update: the state `[S]` of the history `pooled` (None: empty) with grasps
-        `x [n, Dx]` labelled `labels [n]` added, and `(mu, sigma)` `[d]` of q there; what
+        `x [n, Dx]` labelled `labels [n]` added, and `(mu, scale)` of q there; what
         `gnp.inference.belief.observe` composes from the stages above."""
 
     def prior(self, batch_shape: tuple[int, ...]) -> tuple[Tensor, Tensor]:
-        """`(mu, sigma)` `[*batch_shape, d]` of q(z | ∅) = N(0, I)."""
+        """`(mu, scale)` of q(z | ∅) = N(0, I), `mu [*batch_shape, d]` (scale in q's family)."""
 
     def logits(self, x: Tensor, z: Tensor) -> Tensor:
         """`x [..., n, Dx]`, `z [..., S, d]` -> logit of p(stable) `[..., S, n]`."""

@@ -21,6 +21,7 @@ from torch import Tensor
 from torch.distributions import Normal
 
 from gnp.inference.belief import AmortizedModel
+from gnp.models.components import gaussian
 
 WIDEN = 1.5
 """The proposal's σ over q's: heavier than q, so that the weights can move the mean by more
@@ -30,8 +31,8 @@ than q's own spread without a few draws taking all the weight."""
 def log_prior(model: AmortizedModel, z: Tensor, box: tuple[Tensor, Tensor] | None = None) -> Tensor:
     """log p(z) `[K]` of draws `z [K, d]`: the model's prior N(0, I), or uniform (up to a constant)
     on `box` = (low, high) `[b]` over the first b dims and the model's prior on the others."""
-    mu0, sigma0 = model.prior(())
-    log_p = Normal(mu0.to(z), sigma0.to(z)).log_prob(z)
+    mu0 = model.prior(())[0]
+    log_p = Normal(mu0.to(z), torch.ones_like(mu0).to(z)).log_prob(z)
     if box is None:
         return log_p.sum(-1)
     low, high = (b.to(z) for b in box)
@@ -41,18 +42,19 @@ def log_prior(model: AmortizedModel, z: Tensor, box: tuple[Tensor, Tensor] | Non
 
 
 def importance_sample(
-    model: AmortizedModel, grasps: Tensor, labels: Tensor, mu: Tensor, sigma: Tensor, n: int,
+    model: AmortizedModel, grasps: Tensor, labels: Tensor, mu: Tensor, scale: Tensor, n: int,
     generator: torch.Generator, box: tuple[Tensor, Tensor] | None = None,
 ) -> tuple[Tensor, Tensor]:
-    """`n` draws `[n, d]` from N(mu, (WIDEN σ)²) and their self-normalised weights `[n]`
-    (float64) under prior × Π p(y_i | x_i, z) of the history `grasps [m, Dx]`, `labels [m]`.
-    If no draw has prior support (q entirely outside the box), the weights are equal: q alone."""
-    scale = WIDEN * sigma
-    z = mu + scale * torch.randn(n, mu.shape[-1], generator=generator, dtype=mu.dtype)
+    """`n` draws `[n, d]` from q widened by WIDEN (its scale, σ or L, times WIDEN) and their
+    self-normalised weights `[n]` (float64) under prior × Π p(y_i | x_i, z) of the history
+    `grasps [m, Dx]`, `labels [m]`. If no draw has prior support (q entirely outside the box),
+    the weights are equal: q alone."""
+    scale = WIDEN * scale
+    z = gaussian.draws(mu, scale, torch.randn(n, mu.shape[-1], generator=generator, dtype=mu.dtype))
     logits = model.logits(grasps, z)
     log_lik = -F.binary_cross_entropy_with_logits(
         logits, labels.to(logits.dtype).expand_as(logits), reduction="none").sum(-1)
-    log_w = (log_prior(model, z, box) + log_lik - Normal(mu, scale).log_prob(z).sum(-1)).double()
+    log_w = (log_prior(model, z, box) + log_lik - gaussian.log_prob(mu, scale, z)).double()
     if not torch.isfinite(log_w).any():
         return z, torch.full((n,), 1.0 / n, dtype=torch.float64)
     return z, torch.softmax(log_w, 0)

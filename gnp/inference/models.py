@@ -62,8 +62,7 @@ class GNPModel:
         return self.encoder.head(pooled)
 
     def prior(self, batch_shape: tuple[int, ...]) -> tuple[Tensor, Tensor]:
-        d = self.encoder.latent_dim
-        return torch.zeros(*batch_shape, d), torch.ones(*batch_shape, d)
+        return self.encoder.prior(batch_shape)
 
     def logits(self, x: Tensor, z: Tensor) -> Tensor:
         return self.gnp.logits(x, z)

@@ -63,6 +63,8 @@ class OnlineGNP:
         self._max, self._sum = encoder.pools_max, encoder.pools_sum
         self._state_dim = self._features * (self._max + self._sum) + self._sum
         self._latent_dim = encoder.latent_dim
+        d = encoder.latent_dim
+        self._below = np.tril_indices(d, -1) if encoder.full_covariance else None
         self._decoder_grasp = (_array(decoder.grasp_layer.weight.T), _array(decoder.grasp_layer.bias))
         self._decoder_latent = _array(decoder.latent_layer.weight)
         self._decoder_rest = _linear_layers(decoder.rest)
@@ -76,7 +78,7 @@ class OnlineGNP:
     def observe(self, pooled: np.ndarray | None, x: np.ndarray, labels: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The state of the history with grasps `x [n, Eg]` labelled `labels [n]` added
-        (`pooled` None: the empty history), and q's `(mu, sigma)` `[d]` there."""
+        (`pooled` None: the empty history), and q's `(mu, scale)` there."""
         n, f = x.shape[0], self._features
         if n == 1:  # one grasp, as a vector: its features are the max and the sum of its set
             h = x[0] @ self._grasp_weight_t + self._label_bias[int(labels[0])]
@@ -97,11 +99,12 @@ class OnlineGNP:
             else:
                 np.add(pooled[-1 - f:-1], total, out=state[-1 - f:-1])
                 state[-1] = pooled[-1] + n
-        mu, sigma = self.head(state)
-        return state, mu, sigma
+        mu, scale = self.head(state)
+        return state, mu, scale
 
     def head(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """`Encoder.head` of a non-empty state `[S]` -> `(mu, sigma)` `[d]`."""
+        """`Encoder.head` of a non-empty state `[S]` -> `(mu, scale)`: `mu [d]`, σ `[d]` or the
+        Cholesky factor L `[d, d]`."""
         x = state
         if self._sum:
             f, count = self._features, float(state[-1])
@@ -111,7 +114,12 @@ class OnlineGNP:
         weight_t, bias = self._head_first
         out = _run(self._head_rest, x @ weight_t + bias)
         d = self._latent_dim
-        return out[:d], SIGMA_MIN + np.logaddexp(0.0, out[d:])
+        sigma = SIGMA_MIN + np.logaddexp(0.0, out[d:2 * d])
+        if self._below is None:
+            return out[:d], sigma
+        scale = np.diag(sigma)
+        scale[self._below] = out[2 * d:]
+        return out[:d], scale
 
     def linearised_logits(self, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """`Decoder.linearised` of grasp embeddings `x [n, Eg]` at one latent `z [d]`: the

@@ -26,12 +26,15 @@ from gnp.atomic import publish, temporary_path
 class FilterTargets:
     """`H` real histories of `n` grasps: the GNP's grasp embeddings `grasps [H, n, Eg]`, their
     labels `[H, n]`, and the filter's posterior mean and marginal variances after each prefix,
-    in the latent's standardised coordinates, `mean`, `var` `[H, n, DYNAMICS_DIM]`."""
+    in the latent's standardised coordinates, `mean`, `var` `[H, n, DYNAMICS_DIM]`, and its
+    covariance `cov [H, n, DYNAMICS_DIM, DYNAMICS_DIM]` (None in targets cached before it was
+    kept: a diagonal q needs only `var`)."""
 
     grasps: Tensor
     labels: Tensor
     mean: Tensor
     var: Tensor
+    cov: Tensor | None = None
 
     def __len__(self) -> int:
         return self.grasps.shape[0]

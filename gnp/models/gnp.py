@@ -66,12 +66,14 @@ class GNP(_GraspClassifier):
         self.encoder = Encoder(
             self.embedder.embedding_dim, config.encoder_widths,
             config.encoder_head_widths, config.latent_dim, config.encoder_pool,
+            config.encoder_covariance,
         )
 
     def posterior(
         self, grasp_emb: Tensor, labels: Tensor, mask: Tensor | None = None
     ) -> tuple[Tensor, Tensor]:
-        """q(z | D): `grasp_emb [..., n, Eg]`, `labels [..., n]` -> `(mu, sigma)` `[..., d]`."""
+        """q(z | D): `grasp_emb [..., n, Eg]`, `labels [..., n]` -> `(mu, scale)`, `mu [..., d]`
+        and σ `[..., d]` or L `[..., d, d]` (`gnp.models.components.gaussian`)."""
         return self.encoder.posterior(grasp_emb, labels, mask)
 
 

@@ -24,17 +24,16 @@ The data module that serves these batches, and runs the filter for those targets
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import torch
 from torch import Tensor
-from torch.distributions import Normal
 
 from gnp.data.dataset import GraspDataset
 from gnp.data.prior import prior_box
 from gnp.model_config import DYNAMICS_DIM
+from gnp.models.components import gaussian
 from gnp.models.components.encoder import Encoder
 from gnp.models.distil import FilterTargets
 from gnp.models.gnp import GNP
@@ -103,6 +102,8 @@ class HistoryBatch:
             real = torch.randint(len(t), (len(indices),), generator=self.generator)
             batch |= {"real_grasps": t.grasps[real], "real_labels": t.labels[real],
                       "real_mean": t.mean[real], "real_var": t.var[real]}
+            if t.cov is not None:
+                batch["real_cov"] = t.cov[real]
         return batch
 
 
@@ -129,7 +130,7 @@ def prefix_states(encoder: Encoder, features: Tensor) -> Tensor:
 
 
 def prefix_posteriors(encoder: Encoder, grasps: Tensor, labels: Tensor) -> tuple[Tensor, Tensor]:
-    """q(z | D_t) `(mu, sigma)` `[B, n, d]` after every prefix t = 1..n of histories of grasp
+    """q(z | D_t) `(mu, scale)` `[B, n, d]` (L `[B, n, d, d]`) after every prefix t = 1..n of histories of grasp
     embeddings `[B, n, Eg]` and labels `[B, n]`, in one encoder pass (`prefix_states`)."""
     return encoder.head(prefix_states(encoder, encoder.point_features(grasps, labels)))
 
@@ -137,17 +138,14 @@ def prefix_posteriors(encoder: Encoder, grasps: Tensor, labels: Tensor) -> tuple
 def posterior_loss(model: GNP, grasps: Tensor, labels: Tensor, theta: Tensor) -> Tensor:
     """Mean over histories and prefixes t = 1..n of −log q(θ | D_t) (nats per history and t),
     θ standardised `[B, DYNAMICS_DIM]` under the first dims of q."""
-    mu, sigma = prefix_posteriors(model.encoder, grasps, labels)
-    d = theta.shape[-1]
-    return -Normal(mu[..., :d], sigma[..., :d]).log_prob(theta.unsqueeze(-2)).sum(-1).mean()
+    mu, scale = gaussian.leading(*prefix_posteriors(model.encoder, grasps, labels), theta.shape[-1])
+    return -gaussian.log_prob(mu, scale, theta.unsqueeze(-2)).mean()
 
 
-def distil_loss(model: GNP, grasps: Tensor, labels: Tensor, mean: Tensor, var: Tensor) -> Tensor:
-    """Mean over histories and prefixes of E_N(mean, var)[−log q(θ | D_t)] (nats), the
-    filter's posterior mean and marginal variances `[B, n, d]` after each prefix: q's Gaussian
-    cross-entropy from the filter's moment-matched one, in closed form per dimension."""
-    mu, sigma = prefix_posteriors(model.encoder, grasps, labels)
-    d = mean.shape[-1]
-    mu, sigma = mu[..., :d], sigma[..., :d]
-    nll = sigma.log() + 0.5 * math.log(2 * math.pi) + (var + (mean - mu) ** 2) / (2 * sigma**2)
-    return nll.sum(-1).mean()
+def distil_loss(model: GNP, grasps: Tensor, labels: Tensor, mean: Tensor, spread: Tensor) -> Tensor:
+    """Mean over histories and prefixes of E_N(mean, C)[−log q(θ | D_t)] (nats), the filter's
+    posterior mean `[B, n, d]` and covariance C `[B, n, d, d]` (or, for a diagonal q, its marginal
+    variances `[B, n, d]`) after each prefix: q's Gaussian cross-entropy from the filter's
+    moment-matched one, in closed form (`gaussian.cross_entropy`)."""
+    mu, scale = gaussian.leading(*prefix_posteriors(model.encoder, grasps, labels), mean.shape[-1])
+    return gaussian.cross_entropy(mu, scale, mean, spread).mean()

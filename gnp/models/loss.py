@@ -8,8 +8,8 @@ from typing import NamedTuple
 import torch
 import torch.nn.functional as F
 from torch import Tensor
-from torch.distributions import Normal, kl_divergence
 
+from gnp.models.components import gaussian
 from gnp.models.gnp import GNP, Batch, ObservationModel
 
 
@@ -23,11 +23,10 @@ class LossTerms(NamedTuple):
     dynamics_nll: Tensor
 
 
-def dynamics_nll(mu: Tensor, sigma: Tensor, dynamics: Tensor) -> Tensor:
-    """−log q(θ | D) of the true normalised dynamics θ `[B, DYNAMICS_DIM]` under as many first
-    dims of q: `[B]`."""
-    d = dynamics.shape[-1]
-    return -Normal(mu[..., :d], sigma[..., :d]).log_prob(dynamics).sum(-1)
+def dynamics_nll(mu: Tensor, scale: Tensor, dynamics: Tensor) -> Tensor:
+    """−log q(θ | D) of the true normalised dynamics θ `[B, DYNAMICS_DIM]` under the marginal of
+    as many first dims of q: `[B]`."""
+    return -gaussian.log_prob(*gaussian.leading(mu, scale, dynamics.shape[-1]), dynamics)
 
 
 def gnp_loss(model: GNP, batch: Batch, partial_size: int, kl_weight: float = 1.0,
@@ -53,21 +52,21 @@ def gnp_loss(model: GNP, batch: Batch, partial_size: int, kl_weight: float = 1.0
     f_tgt = enc.point_features(tgt, batch["target_labels"])
     pooled_t = enc.pool(f_ctx[:, :partial_size])
     pooled_full = enc.merge(pooled_t, enc.pool(torch.cat([f_ctx[:, partial_size:], f_tgt], 1)))
-    mu_t, sigma_t = enc.head(pooled_t)
-    mu_full, sigma_full = enc.head(pooled_full)
-    z = mu_full + sigma_full * torch.randn_like(mu_full)
-    logits = model.logits(tgt, z.unsqueeze(1)).squeeze(1)
+    mu_t, scale_t = enc.head(pooled_t)
+    mu_full, scale_full = enc.head(pooled_full)
+    z = gaussian.draws(mu_full, scale_full, torch.randn_like(mu_full).unsqueeze(-2))
+    logits = model.logits(tgt, z).squeeze(1)
     bce = F.binary_cross_entropy_with_logits(logits, batch["target_labels"].to(logits.dtype))
-    kl = kl_divergence(Normal(mu_full, sigma_full), Normal(mu_t, sigma_t)).sum(-1).mean()
+    kl = gaussian.kl(mu_full, scale_full, mu_t, scale_t).mean()
     loss = bce + kl_weight * kl / logits.shape[-1]
     theta = batch["dynamics"]
     if dynamics_stats is not None:
         theta = (theta - dynamics_stats[0]) / dynamics_stats[1]
     if mu_full.shape[-1] < theta.shape[-1]:  # a latent too small to read as the dynamics
         return LossTerms(loss, bce, kl, torch.full_like(kl, float("nan")))
-    nll = dynamics_nll(mu_full, sigma_full, theta)
+    nll = dynamics_nll(mu_full, scale_full, theta)
     if partial_size > 0:
-        nll = 0.5 * (nll + dynamics_nll(mu_t, sigma_t, theta))
+        nll = 0.5 * (nll + dynamics_nll(mu_t, scale_t, theta))
     nll = nll.mean()
     if dynamics_weight > 0:
         loss = loss + dynamics_weight * nll

@@ -15,6 +15,7 @@ import torch
 from sklearn.metrics import average_precision_score
 from torch import Tensor
 
+from gnp.models.components import gaussian
 from gnp.models.export import ObservationPredictor
 from gnp.models.gnp import GNP, Batch, ObservationModel
 
@@ -60,11 +61,11 @@ def evaluate_gnp(model: GNP, batches: Iterable[Batch], contexts: Sequence[int] =
         for k in contexts:
             if k > n:
                 continue
-            mu, sigma = model.posterior(ctx[:, :k], batch["context_labels"][:, :k])
+            mu, scale = model.posterior(ctx[:, :k], batch["context_labels"][:, :k])
             eps = torch.randn(*mu.shape[:-1], samples, mu.shape[-1], generator=g)
-            z = mu.unsqueeze(-2) + sigma.unsqueeze(-2) * eps
+            z = gaussian.draws(mu, scale, eps)
             probs[k].append(model.logits(tgt, z).sigmoid().mean(-2))
-            sigmas[k].append(sigma.mean(-1))
+            sigmas[k].append(gaussian.marginal_std(mu, scale).mean(-1))
         zero = torch.zeros(tgt.shape[0], 1, model.decoder.latent_dim)
         prior.append(model.logits(tgt, zero).squeeze(-2).sigmoid())
         labels.append(batch["target_labels"])

@@ -149,7 +149,7 @@ class GNPModule(_Module):
         loss = nll
         if "real_grasps" in batch:
             distil = distil_loss(self.model, batch["real_grasps"], batch["real_labels"],
-                                 batch["real_mean"], batch["real_var"])
+                                 batch["real_mean"], batch.get("real_cov", batch["real_var"]))
             loss = nll + self.train_config.distil_weight * distil
             terms["train/distil"] = distil
         self.log_dict(terms | {"train/loss": loss}, on_step=False, on_epoch=True,

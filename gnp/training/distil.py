@@ -3,7 +3,7 @@
 
 On `train.distil_histories` random orderings of each training object's labelled grasps, IBIS with
 `train.distil_particles` particles (the sweep's filter, on the same observation model) runs once,
-and its posterior mean and marginal variances after every prefix, standardised as the latent, are
+and its posterior mean and covariance after every prefix, standardised as the latent, are
 the targets (`gnp.models.distil.FilterTargets`) of `gnp.models.histories.distil_loss`. It is part of
 training, not of the model package, because it runs a particle filter (docs/design.md §12).
 """
@@ -34,10 +34,11 @@ log = logging.getLogger(__name__)
 def _filter_object(likelihood: ObservationLikelihood, features: Tensor, labels: Tensor,
                    box: tuple[Tensor, Tensor], orders: Tensor, n_particles: int,
                    seeds: list[int]) -> tuple[Tensor, Tensor]:
-    """IBIS's posterior mean and marginal variances `[R, n, DYNAMICS_DIM]` after each prefix of
-    every ordering `orders [R, n]` of one object's grasps (decoder features `[G, H]`)."""
+    """IBIS's posterior mean `[R, n, DYNAMICS_DIM]` and covariance `[R, n, DYNAMICS_DIM,
+    DYNAMICS_DIM]` after each prefix of every ordering `orders [R, n]` of one object's grasps
+    (decoder features `[G, H]`)."""
     torch.set_num_threads(1)
-    means, variances = [], []
+    means, covariances = [], []
     for order, seed in zip(orders, seeds):
         pf = ParticleFilter(likelihood, *box, n_particles, "ibis", seed=seed)
         m, v = [], []
@@ -46,10 +47,10 @@ def _filter_object(likelihood: ObservationLikelihood, features: Tensor, labels: 
             for i in order:
                 pf.update(features[i : i + 1], labels[i : i + 1])
                 m.append(pf.mean().double())
-                v.append(pf.covariance().diagonal())
+                v.append(pf.covariance())
         means.append(torch.stack(m))
-        variances.append(torch.stack(v))
-    return torch.stack(means), torch.stack(variances)
+        covariances.append(torch.stack(v))
+    return torch.stack(means), torch.stack(covariances)
 
 
 @torch.no_grad()
@@ -88,5 +89,6 @@ def filter_targets(model: GNP, observation: ObservationModel, objects: GraspData
             if k % max(1, len(futures) // 10) == 0 or k == len(futures):
                 log.info("distil: filtered %d/%d objects", k, len(futures))
     m = torch.cat([r[0] for r in results]).float()
-    v = torch.cat([r[1] for r in results]).float()
-    return FilterTargets(torch.cat(embedded), torch.cat(labels), (m - mean) / std, v / std**2)
+    cov = torch.cat([r[1] for r in results]).float() / (std[:, None] * std[None, :])
+    return FilterTargets(torch.cat(embedded), torch.cat(labels), (m - mean) / std,
+                         cov.diagonal(dim1=-2, dim2=-1).contiguous(), cov)

@@ -1,4 +1,5 @@
-"""GNP encoder q(z | D): a PointNet over the set of labelled grasps -> diagonal Gaussian.
+"""GNP encoder q(z | D): a PointNet over the set of labelled grasps -> a Gaussian, diagonal or
+full-covariance (`gnp.models.components.gaussian`).
 
 The set is pooled into a fixed-size state that two disjoint sets combine exactly (`merge`), so a
 belief keeps the state of its history and information gain over M candidates × 2 labels needs
@@ -23,14 +24,17 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from gnp.model_config import Pool
+from gnp.model_config import Covariance, Pool
+from gnp.models.components.gaussian import lower_triangular
 from gnp.models.components.pointnet import mlp, run_mlp
 
 SIGMA_MIN = 1e-4
 
 
 class Encoder(nn.Module):
-    """Per-grasp MLP on concat(embedding, label), pooled over the set, MLP head to (mu, sigma)."""
+    """Per-grasp MLP on concat(embedding, label), pooled over the set, MLP head to (mu, scale):
+    σ `[..., d]` for `covariance="diagonal"`, the Cholesky factor L `[..., d, d]` for "full"
+    (its diagonal as σ, the d(d-1)/2 entries under it unconstrained)."""
 
     def __init__(
         self,
@@ -39,19 +43,24 @@ class Encoder(nn.Module):
         head_widths: Sequence[int] = (64,),
         latent_dim: int = 5,
         pool: Pool = "max",
+        covariance: Covariance = "diagonal",
     ):
         super().__init__()
         if not widths:
             raise ValueError("Encoder needs at least one per-grasp width")
         if pool not in get_args(Pool):
             raise ValueError(f"pool must be one of {get_args(Pool)}, got {pool!r}")
+        if covariance not in get_args(Covariance):
+            raise ValueError(f"covariance must be one of {get_args(Covariance)}, got {covariance!r}")
+        self.full_covariance = covariance == "full"
         self.feature_dim = widths[-1]
         self.latent_dim = latent_dim
         self._max = pool in ("max", "max_mean")
         self._sum = pool in ("mean", "max_mean")
         head_in = self.feature_dim * (self._max + self._sum) + self._sum
         self.point_mlp = mlp(in_dim + 1, widths[:-1], widths[-1])
-        self.head_mlp = mlp(head_in, head_widths, 2 * latent_dim)
+        below = latent_dim * (latent_dim - 1) // 2 if self.full_covariance else 0
+        self.head_mlp = mlp(head_in, head_widths, 2 * latent_dim + below)
 
     @property
     def pools_max(self) -> bool:
@@ -118,14 +127,28 @@ class Encoder(nn.Module):
         parts = [features] * (self._max + self._sum) + [torch.ones_like(features[..., :1])]
         return torch.cat(parts, dim=-1)
 
+    def prior(self, batch_shape: tuple[int, ...] = ()) -> tuple[Tensor, Tensor]:
+        """q(z | ∅) = N(0, I) `(mu, scale)` of `batch_shape`, in this encoder's family."""
+        d = self.latent_dim
+        mu = torch.zeros(*batch_shape, d)
+        if self.full_covariance:
+            return mu, torch.eye(d).expand(*batch_shape, d, d).clone()
+        return mu, torch.ones(*batch_shape, d)
+
+    def _gaussian(self, out: Tensor) -> tuple[Tensor, Tensor]:
+        """The head MLP's output `[..., 2d (+ d(d-1)/2)]` -> `(mu, scale)`; σ = 1e-4 + softplus."""
+        d = self.latent_dim
+        mu, raw, below = out[..., :d], out[..., d:2 * d], out[..., 2 * d:]
+        sigma = SIGMA_MIN + F.softplus(raw)
+        return mu, (lower_triangular(sigma, below) if self.full_covariance else sigma)
+
     def head(self, pooled: Tensor) -> tuple[Tensor, Tensor]:
-        """State `[..., S] -> (mu, sigma)` `[..., d]`; sigma = 1e-4 + softplus; empty set ->
+        """State `[..., S] -> (mu, scale)` (σ `[..., d]` or L `[..., d, d]`); empty set ->
         N(0, I). A set is empty when its max is -inf (then every feature's is, so the first
         decides) or its count is 0. A single state that is not empty (a belief's, after a
         grasp) skips the masks: the few-row path of an update."""
         if pooled.dim() == 1 and (x := self._head_input(pooled)) is not None:
-            mu, raw = run_mlp(self.head_mlp, x).chunk(2, dim=-1)
-            return mu, SIGMA_MIN + F.softplus(raw)
+            return self._gaussian(run_mlp(self.head_mlp, x))
         if self._sum:
             f = self.feature_dim
             count = pooled[..., -1:]
@@ -136,8 +159,11 @@ class Encoder(nn.Module):
         else:
             empty = torch.isneginf(pooled[..., :1])
             x = pooled.masked_fill(empty, 0.0)
-        mu, raw = run_mlp(self.head_mlp, x).chunk(2, dim=-1)
-        return mu.masked_fill(empty, 0.0), (SIGMA_MIN + F.softplus(raw)).masked_fill(empty, 1.0)
+        mu, scale = self._gaussian(run_mlp(self.head_mlp, x))
+        if self.full_covariance:
+            eye = torch.eye(self.latent_dim, dtype=scale.dtype, device=scale.device)
+            return mu.masked_fill(empty, 0.0), torch.where(empty.unsqueeze(-1), eye, scale)
+        return mu.masked_fill(empty, 0.0), scale.masked_fill(empty, 1.0)
 
     def _head_input(self, state: Tensor) -> Tensor | None:
         """The head's input from one state `[S]` (the max, the mean and log(1 + n)), read with
@@ -155,5 +181,6 @@ class Encoder(nn.Module):
     def posterior(
         self, grasp_emb: Tensor, labels: Tensor, mask: Tensor | None = None
     ) -> tuple[Tensor, Tensor]:
-        """q(z | D) for `grasp_emb [..., n, Eg]`, `labels [..., n]`; n = 0 gives N(0, I)."""
+        """q(z | D) `(mu, scale)` for `grasp_emb [..., n, Eg]`, `labels [..., n]`; n = 0 gives
+        N(0, I)."""
         return self.head(self.pool(self.point_features(grasp_emb, labels), mask))

@@ -1,0 +1,75 @@
+"""q's Gaussian families (`gnp.models.components.gaussian`): every function against torch's
+distributions or Monte Carlo, for the diagonal and the full-covariance scale."""
+
+import pytest
+import torch
+from torch.distributions import MultivariateNormal
+
+from gnp.models.components import gaussian
+
+
+def _posterior(full: bool, batch: tuple[int, ...] = (3,), d: int = 4, seed: int = 0):
+    g = torch.Generator().manual_seed(seed)
+    mu = torch.randn(*batch, d, generator=g, dtype=torch.float64)
+    sigma = 0.3 + torch.rand(*batch, d, generator=g, dtype=torch.float64)
+    if not full:
+        return mu, sigma
+    below = 0.5 * torch.randn(*batch, d * (d - 1) // 2, generator=g, dtype=torch.float64)
+    return mu, gaussian.lower_triangular(sigma, below)
+
+
+def _covariance(mu, scale):
+    return scale @ scale.mT if gaussian.is_full(mu, scale) else torch.diag_embed(scale**2)
+
+
+def test_lower_triangular_puts_sigma_on_the_diagonal_and_the_rest_below():
+    sigma, below = torch.tensor([1.0, 2.0, 3.0]), torch.tensor([4.0, 5.0, 6.0])
+    assert torch.equal(gaussian.lower_triangular(sigma, below),
+                       torch.tensor([[1.0, 0, 0], [4.0, 2.0, 0], [5.0, 6.0, 3.0]]))
+
+
+@pytest.mark.parametrize("full", [False, True])
+def test_log_prob_entropy_kl_and_marginals_match_torch(full):
+    mu, scale = _posterior(full)
+    other_mu, other_scale = _posterior(full, seed=1)
+    cov, other_cov = _covariance(mu, scale), _covariance(other_mu, other_scale)
+    q, r = MultivariateNormal(mu, cov), MultivariateNormal(other_mu, other_cov)
+    x = torch.randn(5, 3, 4, dtype=torch.float64)
+    assert torch.allclose(gaussian.log_prob(mu, scale, x), q.log_prob(x))
+    assert torch.allclose(gaussian.entropy(mu, scale), q.entropy())
+    assert torch.allclose(gaussian.kl(mu, scale, other_mu, other_scale),
+                          torch.distributions.kl_divergence(q, r))
+    assert torch.allclose(gaussian.marginal_std(mu, scale), cov.diagonal(dim1=-2, dim2=-1).sqrt())
+    lead_mu, lead_scale = gaussian.leading(mu, scale, 2)
+    assert torch.allclose(_covariance(lead_mu, lead_scale), cov[..., :2, :2])
+
+
+@pytest.mark.parametrize("full", [False, True])
+def test_draws_variance_along_and_sigma_points_have_qs_moments(full):
+    mu, scale = _posterior(full, batch=())
+    cov = _covariance(mu, scale)
+    z = gaussian.draws(mu, scale, torch.randn(200_000, 4, dtype=torch.float64,
+                                              generator=torch.Generator().manual_seed(2)))
+    assert torch.allclose(z.mean(0), mu, atol=0.02)
+    assert torch.allclose(torch.cov(z.T), cov, atol=0.03)
+    g = torch.randn(6, 4, dtype=torch.float64)
+    assert torch.allclose(gaussian.variance_along(mu, scale, g), torch.einsum("ni,ij,nj->n", g, cov, g))
+    points = gaussian.sigma_points(mu, scale)
+    assert points.shape == (8, 4)
+    assert torch.allclose(points.mean(0), mu)
+    assert torch.allclose(torch.cov(points.T, correction=0), cov)
+
+
+def test_cross_entropy_is_the_expected_negative_log_density():
+    mu, scale = _posterior(True)
+    mean, target_scale = _posterior(True, seed=3)
+    target = _covariance(mean, target_scale)
+    x = MultivariateNormal(mean, target).sample((400_000,))
+    monte_carlo = -gaussian.log_prob(mu, scale, x).mean(0)
+    assert torch.allclose(gaussian.cross_entropy(mu, scale, mean, target), monte_carlo, rtol=2e-3)
+    diag_mu, sigma = _posterior(False)
+    var = target.diagonal(dim1=-2, dim2=-1)
+    assert torch.allclose(gaussian.cross_entropy(diag_mu, sigma, mean, var),
+                          gaussian.cross_entropy(diag_mu, sigma, mean, target))
+    with pytest.raises(ValueError, match="covariance"):
+        gaussian.cross_entropy(mu, scale, mean, var)
