@@ -369,24 +369,33 @@ def test_bad_configuration_is_rejected():
         AmortizedBelief(ToyGNP(), importance_samples=-1)
 
 
-@pytest.mark.parametrize("pool", ["max", "mean", "max_mean"])
-def test_encoder_head_of_one_state_is_the_batched_heads(pool: str) -> None:
+@pytest.mark.parametrize(("pool", "covariance"), [("max", "diagonal"), ("mean", "diagonal"),
+                                                  ("max_mean", "diagonal"), ("max_mean", "full")])
+def test_encoder_head_of_one_state_is_the_batched_heads(pool: str, covariance: str) -> None:
     """A single state (a belief's, read without masks) gives the head of that state in a batch,
-    and the empty set's state still gives N(0, I)."""
+    and the empty set's state still gives N(0, I) (σ = 1, or L = I for a full covariance)."""
     from gnp.models.components.encoder import Encoder
 
     torch.manual_seed(0)
-    encoder = Encoder(7, (16, 8), (8,), 5, pool)
+    encoder = Encoder(7, (16, 8), (8,), 5, pool, covariance)
     state = encoder.pool(torch.randn(4, 8))
     for one, batched in zip(encoder.head(state), encoder.head(state[None]), strict=True):
         torch.testing.assert_close(one, batched[0])
+    mu, scale = encoder.head(state)
+    if covariance == "full":
+        assert scale.shape == (5, 5) and torch.equal(scale, scale.tril()) and bool((scale.diagonal() > 0).all())
+        assert bool((scale.tril(-1) != 0).any())
     empty = encoder.pool(torch.zeros(0, 8))
-    mu, sigma = encoder.head(empty)
-    assert torch.equal(mu, torch.zeros(5)) and torch.equal(sigma, torch.ones(5))
+    mu, scale = encoder.head(empty)
+    prior_mu, prior_scale = encoder.prior()
+    assert torch.equal(mu, torch.zeros(5)) and torch.equal(mu, prior_mu)
+    assert torch.equal(scale, torch.eye(5) if covariance == "full" else torch.ones(5))
+    assert torch.equal(scale, prior_scale)
 
 
-@pytest.mark.parametrize("pool", ["max", "mean", "max_mean"])
-def test_online_gnp_computes_what_the_torch_modules_compute(pool: str) -> None:
+@pytest.mark.parametrize(("pool", "covariance"), [("max", "diagonal"), ("mean", "diagonal"),
+                                                  ("max_mean", "diagonal"), ("max_mean", "full")])
+def test_online_gnp_computes_what_the_torch_modules_compute(pool: str, covariance: str) -> None:
     """`OnlineGNP` (NumPy) gives the encoder's state and q after each update of one or several
     grasps, and the decoder's linearised logits, as the torch modules do; `GNPModel` uses it
     for float32 inputs and the modules for others."""
@@ -396,7 +405,8 @@ def test_online_gnp_computes_what_the_torch_modules_compute(pool: str) -> None:
 
     torch.manual_seed(0)
     config = ModelConfig(encoder_pool=pool, encoder_widths=(16, 8), encoder_head_widths=(12, 10),
-                         decoder_widths=(16, 12, 8), global_widths=(8,), local_widths=(8,))
+                         decoder_widths=(16, 12, 8), global_widths=(8,), local_widths=(8,),
+                         encoder_covariance=covariance)
     gnp = GNP(config).eval()
     model = GNPModel(gnp)
     assert model.online is not None
@@ -421,3 +431,42 @@ def test_online_gnp_computes_what_the_torch_modules_compute(pool: str) -> None:
     _, mu64, _ = double.observe(None, x.double(), y.double())
     assert mu64.dtype == torch.float64
     torch.testing.assert_close(mu64.float(), mu_t, rtol=1e-4, atol=1e-5)
+
+
+def test_a_full_covariance_belief_samples_scores_and_refuses_refining_with_qs_covariance() -> None:
+    """With `encoder_covariance="full"` the belief's draws carry q's correlations, its entropy is
+    q's, the linearised IG uses gᵀΣg and the unscented one L's columns; refining (diagonal only)
+    is refused before any grasp."""
+    from gnp.acquisition.bald import logit_gaussian_mutual_information, mutual_information
+    from gnp.acquisition.info_gain import score
+    from gnp.inference.models import GNPModel
+    from gnp.model_config import ModelConfig
+    from gnp.models.gnp import GNP
+
+    torch.manual_seed(0)
+    gnp = GNP(ModelConfig(encoder_pool="max_mean", encoder_covariance="full", encoder_widths=(16, 8),
+                          encoder_head_widths=(12,), decoder_widths=(16, 8), global_widths=(8,),
+                          local_widths=(8,))).eval()
+    model = GNPModel(gnp)
+    with pytest.raises(ValueError, match="refine_steps refines a diagonal q"):
+        AmortizedBelief(model, refine_steps=2)
+    x = torch.randn(12, gnp.embedder.embedding_dim)
+    y = torch.tensor([1.0, 0, 1, 1])
+    belief = AmortizedBelief(model, n_samples=64, information_gain="linearised")
+    belief.update(x[:4], y)
+    mu, scale = belief.posterior()
+    cov = scale @ scale.T
+    draws = belief.sample(100_000)
+    torch.testing.assert_close(torch.cov(draws.T), cov, atol=0.02 * float(cov.abs().max()), rtol=0)
+    q = torch.distributions.MultivariateNormal(mu, scale_tril=scale)
+    assert belief.entropy() == pytest.approx(float(q.entropy()), abs=1e-5)
+    candidates = x[4:]
+    logit, grad = gnp.linearised_logits(candidates, mu)
+    variance = torch.einsum("ni,ij,nj->n", grad, cov, grad)
+    torch.testing.assert_close(score(belief, candidates), logit_gaussian_mutual_information(logit, variance))
+    belief.information_gain = "unscented"
+    points = belief.sigma_points()
+    torch.testing.assert_close(torch.cov(points.T, correction=0), cov, rtol=1e-4, atol=1e-5)
+    weights = torch.full((points.shape[0],), 1.0 / points.shape[0], dtype=torch.float64)
+    torch.testing.assert_close(score(belief, candidates),
+                               mutual_information(belief.probabilities(points, candidates), weights))

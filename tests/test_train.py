@@ -488,7 +488,8 @@ def test_distilled_filter_targets_are_the_filters_posteriors_on_real_histories(
     """`train.distil_weight` (docs/design.md §5, "distilled filter"): the first epoch runs IBIS
     on real histories of the training objects and keeps its posterior moments in the training's
     folder; each is the filter's own (standardised) after that prefix of the object's labelled
-    grasps; the term is logged per epoch, and the field is refused outside the posterior objective."""
+    grasps; the term is logged per epoch, and the field is refused outside the posterior objective.
+    The targets keep the filter's covariance, which a full-covariance q trains on."""
     from gnp.data.dataset import GraspDataset
     from gnp.data.prior import prior_box
     from gnp.inference.models import ObservationLikelihood
@@ -514,6 +515,7 @@ def test_distilled_filter_targets_are_the_filters_posteriors_on_real_histories(
     objects = GraspDataset(dataset[0], "train", ("train",), ("boxes",))
     assert len(targets) == 2 * len(objects) and targets.mean.shape == (len(targets), 6, DYNAMICS_DIM)
     assert bool((targets.var > 0).all())
+    torch.testing.assert_close(targets.var, targets.cov.diagonal(dim1=-2, dim2=-1))
     mean, std = GNPModule.load_from_checkpoint(result.checkpoint).dynamics_stats
     item = objects[0]
     order = np.random.default_rng([cfg.seed, 0]).permutation(len(item["labels"]))[:6]
@@ -524,7 +526,16 @@ def test_distilled_filter_targets_are_the_filters_posteriors_on_real_histories(
     for t, i in enumerate(order):
         pf.update(h[i : i + 1], item["labels"][i : i + 1])
         torch.testing.assert_close(targets.mean[0, t], ((pf.mean().double() - mean) / std).float())
+        torch.testing.assert_close(targets.cov[0, t], (pf.covariance() / (std[:, None] * std)).float())
     assert torch.equal(targets.labels[0], item["labels"][order])
+    full = Config.model_validate({**cfg.model_dump(), "model": {**cfg.model.model_dump(),
+                                                                "encoder_covariance": "full"}})
+    full_result = train(full, dataset[0], "gnp", tracking_uri=uri)  # its own key: a new training
+    assert Path(full_result.checkpoint).parents[1] != Path(result.checkpoint).parents[1]
+    trained = GNPModule.load_from_checkpoint(full_result.checkpoint).model
+    with torch.no_grad():
+        mu, scale = trained.posterior(targets.grasps[:2], targets.labels[:2])
+    assert scale.shape == (2, DYNAMICS_DIM, DYNAMICS_DIM) and torch.equal(scale, scale.tril())
 
 
 def test_distil_loss_is_the_cross_entropy_from_the_filters_gaussian() -> None:
