@@ -4,7 +4,7 @@
 # 10,000-particle filter at 6 and 8 grasps (-0.034, -0.067 on 95 scored objects, both 95 %
 # intervals containing 0) are real. The training objects and the first 100 test objects are
 # shapenet_cpu's; only the 10,000-particle filter is run, the one the parity target names.
-# Measured: the gap is real, about -0.03 paired from 5 grasps (README, "Results on shapenet_cpu").
+# Measured: the gap is real, about -0.03 paired from 5 grasps (docs/research-log.md, "Results on shapenet_cpu").
 extends: ../../base/shapenet_cpu_200_test.yaml
 name: shapenet_cpu_200_test
 train:

@@ -5,7 +5,7 @@
 # (+0.03 ... +0.09; the max pool trails at 2, 3 and 5); its gap to the 10,000-particle filter
 # halves at 5-6 grasps (-0.039 / -0.031 in medians against -0.088 / -0.078) and stays about -0.03
 # from 8 on, and the posterior on random grasps is as far from the filter's as the max pool's
-# (README, "Results on shapenet_cpu").
+# (docs/research-log.md, "Results on shapenet_cpu").
 extends: ../../base/shapenet_cpu_200_test.yaml
 name: shapenet_cpu_pool_max_mean
 model:

@@ -4,7 +4,7 @@
 # prior box make the GNP's predictions (docs/design.md §6, "importance-weighted posterior").
 # Measured (186 scored test objects): within 0.017 of the 10,000-particle filter replaying its
 # grasps in median AP at every step from 5 on (paired within 0.004), IG ahead of random at 2-10
-# grasps by +0.02 ... +0.09 (README, "Results on shapenet_cpu").
+# grasps by +0.02 ... +0.09 (docs/research-log.md, "Results on shapenet_cpu").
 extends: ../../base/shapenet_cpu_200_test.yaml
 name: shapenet_cpu_pool_max_mean_importance
 model:
