@@ -250,7 +250,7 @@ RUNTIME_FIELDS: dict[str, object] = {"runner": True, "objects_per_chunk": True,
 
 
 UNHASHED_DEFAULTS: dict[str, dict[str, object]] = {
-    "model": {"encoder_pool": "max", "encoder_covariance": "diagonal"},
+    "model": {"encoder_pool": "max", "encoder_covariance": "diagonal", "encoder_support": "latent"},
     "train": {"synthetic_fraction": 0.0, "from_observation": "no", "kl_ramp": None,
               "rotation": "none", "objective": "elbo", "histories_per_epoch": 16384,
               "history_batch_size": 64, "history_grasps": 25, "distil_weight": 0.0,
@@ -318,6 +318,13 @@ class Config(_Strict):
         if self.model.encoder_covariance == "full" and self.evaluation.gnp_refine_steps:
             raise ValueError("evaluation.gnp_refine_steps: refining works on a diagonal q, and "
                              "model.encoder_covariance is 'full'")
+        if self.model.encoder_support == "prior_box":
+            if self.train.objective != "posterior":
+                raise ValueError("model.encoder_support: 'prior_box' is trained by the posterior "
+                                 f"objective (train.objective: posterior), got {self.train.objective!r}")
+            if self.evaluation.gnp_refine_steps:
+                raise ValueError("evaluation.gnp_refine_steps: refining works on a q in the latent, "
+                                 "and model.encoder_support is 'prior_box'")
         return self
 
     def hash(self, *, include: set[str] | None = None) -> str:

@@ -22,6 +22,8 @@ Pool = Literal["max", "mean", "max_mean"]
 """`ModelConfig.encoder_pool`: how the set encoder pools its grasps (`components/encoder.py`)."""
 Covariance = Literal["diagonal", "full"]
 """`ModelConfig.encoder_covariance`: q's Gaussian family (`components/gaussian.py`)."""
+Support = Literal["latent", "prior_box"]
+"""`ModelConfig.encoder_support`: where q's Gaussian lives (`components/support.py`)."""
 
 
 class _Strict(BaseModel):
@@ -47,12 +49,17 @@ class ModelConfig(_Strict):
     encoder_covariance: Covariance = "diagonal"
     """q's Gaussian family: "diagonal" (the paper's) or "full" (a Cholesky factor, which carries
     the correlations of the filter's posterior between the dynamics; docs/design.md §5)."""
+    encoder_support: Support = "latent"
+    """Where q's Gaussian lives: "latent" (the paper's: on z itself) or "prior_box" (on the logit
+    coordinates of each object's prior box, mapped to z by a scaled sigmoid, so that q stays in
+    the prior's support and can take its truncated shape; needs a latent read as the
+    standardised dynamics; docs/design.md §5)."""
     decoder_widths: Widths = Field(default=(128, 64), min_length=1)
     """Hidden layers of the decoder; the first one is split into grasp and latent parts."""
 
 
 GNP_ONLY_MODEL_FIELDS = frozenset({"latent_dim", "encoder_widths", "encoder_head_widths",
-                                   "encoder_pool", "encoder_covariance"})
+                                   "encoder_pool", "encoder_covariance", "encoder_support"})
 """ModelConfig fields of the GNP's latent and encoder: the observation model has neither."""
 
 

@@ -61,6 +61,9 @@ class ToyGNP(nn.Module):
     grasp never widens q(z | D): information gain is non-negative by construction.
     """
 
+    bounded = False
+    """q lives on z itself (`AmortizedModel.bounded`)."""
+
     def __init__(self, dx: int = 2, d: int = 2, width: int = 64):
         super().__init__()
         self.d = d

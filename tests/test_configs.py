@@ -35,6 +35,7 @@ HASHES: dict[str, tuple[str, str]] = {
     "boxes_cpu_distil_long": ("8bbfbf5b957e9d9c", "5376073e21c3f144"),
     "boxes_cpu_distil_long_seed1": ("7089fd9b1d025d30", "0f6ef537239fdaa9"),
     "boxes_cpu_distil_full": ("96be0b9aa13fa160", "5376073e21c3f144"),
+    "boxes_cpu_distil_box": ("69677c17bcbc1d00", "5376073e21c3f144"),
     "boxes_cpu_elbo": ("1cf4eabedacd24b4", "5376073e21c3f144"),
     "boxes_cpu_posterior": ("ef9b86ac2590e282", "5376073e21c3f144"),
     "boxes_cpu_posterior_seed1": ("775b085913e524a0", "0f6ef537239fdaa9"),
@@ -89,6 +90,8 @@ VARIANTS: dict[str, tuple[str, set[str]]] = {
                                                    "train.checkpoint"}),
     "boxes_cpu_distil_long_seed1": ("boxes_cpu_distil_long", {"name", "seed", "families"}),
     "boxes_cpu_distil_full": ("boxes_cpu_distil_long", {"name", "model.encoder_covariance"}),
+    "boxes_cpu_distil_box": ("boxes_cpu_distil_long", {"name", "model.encoder_covariance",
+                                                       "model.encoder_support"}),
 }
 """Ablations that repeat another ablation's settings (an ablation extends no ablation) and must
 differ from it only in these fields (dotted; a group covers its fields): an edit to the one that

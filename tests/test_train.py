@@ -494,6 +494,8 @@ def test_distilled_filter_targets_are_the_filters_posteriors_on_real_histories(
     from gnp.data.prior import prior_box
     from gnp.inference.models import ObservationLikelihood
     from gnp.inference.particle_filter import ParticleFilter
+    from gnp.inference.moves import weighted_moments
+    from gnp.models.components.support import BoxLogit
     from gnp.models.distil import FilterTargets
     from gnp.training.histories import TARGETS_FILE
 
@@ -528,14 +530,34 @@ def test_distilled_filter_targets_are_the_filters_posteriors_on_real_histories(
         torch.testing.assert_close(targets.mean[0, t], ((pf.mean().double() - mean) / std).float())
         torch.testing.assert_close(targets.cov[0, t], (pf.covariance() / (std[:, None] * std)).float())
     assert torch.equal(targets.labels[0], item["labels"][order])
-    full = Config.model_validate({**cfg.model_dump(), "model": {**cfg.model.model_dump(),
-                                                                "encoder_covariance": "full"}})
-    full_result = train(full, dataset[0], "gnp", tracking_uri=uri)  # its own key: a new training
-    assert Path(full_result.checkpoint).parents[1] != Path(result.checkpoint).parents[1]
-    trained = GNPModule.load_from_checkpoint(full_result.checkpoint).model
+    support = BoxLogit(*prior_box(item["object_cloud"]))
+    for t, i in enumerate(order):  # the particles' logit coordinates in the box, as kept
+        pf_t = ParticleFilter(likelihood, *prior_box(item["object_cloud"]), 64, "ibis", seed=seed)
+        for j in order[: t + 1]:
+            pf_t.update(h[j : j + 1], item["labels"][j : j + 1])
+        u_mean, u_cov = weighted_moments(support.logit(pf_t.particles), pf_t.weights())
+        torch.testing.assert_close(targets.logit_mean[0, t], u_mean.float())
+        torch.testing.assert_close(targets.logit_cov[0, t], u_cov.float())
+        if t == 2:
+            break
+    boxed = Config.model_validate({**cfg.model_dump(), "model": {
+        **cfg.model.model_dump(), "encoder_covariance": "full", "encoder_support": "prior_box"}})
+    boxed_result = train(boxed, dataset[0], "gnp", tracking_uri=uri)  # its own key: a new training
+    assert Path(boxed_result.checkpoint).parents[1] != Path(result.checkpoint).parents[1]
+    trained = GNPModule.load_from_checkpoint(boxed_result.checkpoint).model
+    torch.testing.assert_close(trained.dynamics_std, std.float())  # it maps a cloud to its box
     with torch.no_grad():
         mu, scale = trained.posterior(targets.grasps[:2], targets.labels[:2])
     assert scale.shape == (2, DYNAMICS_DIM, DYNAMICS_DIM) and torch.equal(scale, scale.tril())
+    mlflow.set_tracking_uri(uri)
+    registered = mlflow.pytorch.load_model(boxed_result.model_uri)
+    batch = val_batch(dataset[0])
+    with torch.no_grad():  # the registered predictor reads q's mean through each object's box
+        ctx = trained.embed(batch["object_cloud"], batch["context_grasps"], batch["context_local"])
+        z = trained.support(batch["object_cloud"]).latent(trained.posterior(ctx, batch["context_labels"])[0])
+        tgt = trained.embed(batch["object_cloud"], batch["target_grasps"], batch["target_local"])
+        expected = trained.logits(tgt, z.unsqueeze(-2)).squeeze(-2).sigmoid()
+        torch.testing.assert_close(registered(*[batch[k] for k in GNPPredictor.input_names]), expected)
 
 
 def test_distil_loss_is_the_cross_entropy_from_the_filters_gaussian() -> None:

@@ -55,9 +55,7 @@ def score(
         raise TypeError(f"info_gain needs an AmortizedBelief, got {type(belief).__name__}")
     belief.validate(candidates, "candidate pool")
     if belief.information_gain == "linearised":
-        mu, scale = belief.posterior()
-        logit, grad = belief.model.linearised_logits(candidates, mu)
-        return logit_gaussian_mutual_information(logit, gaussian.variance_along(mu, scale, grad))
+        return logit_gaussian_mutual_information(*belief.linearised(candidates))
     if belief.information_gain in ("weighted", "unscented"):
         if belief.information_gain == "weighted":
             z, w = belief.weighted_draws()

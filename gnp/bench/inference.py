@@ -24,6 +24,7 @@ from torch import Tensor, nn
 
 from gnp.acquisition import bald, info_gain
 from gnp.config import Config, EvaluationConfig
+from gnp.data.prior import Box
 from gnp.evaluation.beliefs import ONE_PASS, front_options, gnp_belief
 from gnp.inference.belief import AmortizedModel, Belief, Likelihood
 from gnp.inference.models import GNPModel, ObservationLikelihood
@@ -123,19 +124,22 @@ def run(
         return m
 
     ev = evaluation or EvaluationConfig()
+    box = None  # a GNP whose q lives on the prior box needs one (its cost does not depend on it)
+    if model.bounded:
+        box = model.gnp.latent_box(Box(torch.as_tensor(prior_low), torch.as_tensor(prior_high)))
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     blas = threadpool_limits(1)
     result: dict = {}
     try:
-        result["gnp"] = measure(gnp_belief(ev, model, seed, **ONE_PASS), info_gain.score, False)
+        result["gnp"] = measure(gnp_belief(ev, model, seed, box, **ONE_PASS), info_gain.score, False)
         for ig in importance_information_gains:
             result[IMPORTANCE_KEYS[ig]] = {
-                str(k): measure(gnp_belief(ev, model, seed, **front_options(k) | {"information_gain": ig}),
+                str(k): measure(gnp_belief(ev, model, seed, box, **front_options(k) | {"information_gain": ig}),
                                 info_gain.score, False)
                 for k in importance_samples}
         if evaluation is not None:
-            result["gnp_sweep"] = measure(gnp_belief(evaluation, model, seed), info_gain.score, False)
+            result["gnp_sweep"] = measure(gnp_belief(evaluation, model, seed, box), info_gain.score, False)
         pf: dict[str, dict] = {}
         for method in methods:
             pf[method] = {}

@@ -67,7 +67,7 @@ def run_demo(cfg: Config, gnp: GNP, n_adapt: int = 10, n_trials: int = 20, n_poo
         with torch.no_grad():
             x = gnp.embed(cloud[None], torch.from_numpy(vectors)[None], torch.from_numpy(local)[None])[0]
         adapt_idx, test_idx = np.arange(n_pool), np.arange(n_pool, 2 * n_pool)
-        belief = gnp_belief(cfg.evaluation, model, seed)
+        belief = gnp_belief(cfg.evaluation, model, seed, gnp.support(cloud))
         trials = [rng.choice(test_idx, trial_pool, replace=False) for _ in range(n_trials)]
 
         def success(chooser) -> int:

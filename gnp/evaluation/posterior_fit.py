@@ -26,11 +26,15 @@ FIT_STEPS = (1, 5, 10, 25)
 @torch.no_grad()
 def posterior_fit(model: GNP, targets: FilterTargets, steps: Sequence[int] = FIT_STEPS) -> dict[str, float]:
     """`fit_z2_tT` and `fit_sd_ratio_tT` for each T in `steps` (up to the histories' length) of
-    q's posterior against the filter's (`targets`, standardised as the latent)."""
+    q's posterior against the filter's (`targets`, standardised as the latent; for a q on the
+    prior box, in the logit coordinates where it lives)."""
     mu, scale = prefix_posteriors(model.eval().encoder, targets.grasps, targets.labels)
     mu, scale = gaussian.leading(mu, scale, targets.mean.shape[-1])
-    z2 = ((mu - targets.mean) ** 2 / targets.var).mean(-1)
-    ratio = (gaussian.marginal_std(mu, scale) / targets.var.sqrt()).mean(-1)
+    mean, var = targets.mean, targets.var
+    if model.bounded:
+        mean, var = targets.logit_mean, targets.logit_cov.diagonal(dim1=-2, dim2=-1)
+    z2 = ((mu - mean) ** 2 / var).mean(-1)
+    ratio = (gaussian.marginal_std(mu, scale) / var.sqrt()).mean(-1)
     out = {}
     for t in steps:
         if t <= targets.mean.shape[1]:

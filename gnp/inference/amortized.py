@@ -14,6 +14,7 @@ from gnp.inference.belief import AmortizedModel, Belief, check_grasps, check_lab
 from gnp.inference.importance import effective_sample_size, importance_sample
 from gnp.inference.refine import refine
 from gnp.models.components import gaussian
+from gnp.models.components.support import BoxLogit
 
 PREDICT_METHODS = ("mc", "mean")
 INFORMATION_GAINS = ("encoder", "weighted", "unscented", "linearised")
@@ -40,7 +41,10 @@ class AmortizedBelief(Belief):
     `prior_box` = (low, high) over the first latent dims makes the prior uniform there (the
     particle filter's, for a latent that reads as the standardised dynamics); None = N(0, I).
     q is the model's Gaussian family, diagonal or full-covariance (`gnp.models.components.
-    gaussian`); refining needs the diagonal one.
+    gaussian`); refining needs the diagonal one. A model whose q lives on the prior box
+    (`AmortizedModel.bounded`, `gnp.models.components.support`) needs `prior_box`: `posterior`
+    and `entropy` are then q's in the box's logit coordinates u, and the draws, predictions,
+    mean (q's median, z(μ)) and sigma points are mapped to z.
     """
 
     def __init__(
@@ -59,6 +63,12 @@ class AmortizedBelief(Belief):
         if information_gain not in INFORMATION_GAINS:
             raise ValueError(f"information_gain must be one of {INFORMATION_GAINS}, "
                              f"got {information_gain!r}")
+        if model.bounded and prior_box is None:
+            raise ValueError("this GNP's q lives on each object's prior box "
+                             "(model.encoder_support: prior_box): give the belief its prior_box")
+        if refine_steps and model.bounded:
+            raise ValueError("refine_steps refines a q in the latent: this model's q lives on the "
+                             "prior box (model.encoder_support)")
         if refine_steps and gaussian.is_full(*model.prior(())):
             raise ValueError("refine_steps refines a diagonal q: this model's encoder has a full "
                              "covariance (model.encoder_covariance)")
@@ -69,6 +79,7 @@ class AmortizedBelief(Belief):
         self.refine_steps = refine_steps
         self.importance_samples = importance_samples
         self.prior_box = prior_box
+        self.support = BoxLogit(*prior_box) if model.bounded else None
         self.model = model
         self.n_samples = n_samples
         self.method = method
@@ -103,7 +114,7 @@ class AmortizedBelief(Belief):
             with torch.inference_mode():
                 self._draws, self._weights = importance_sample(
                     self.model, *history, self._mu, self._scale, self.importance_samples,
-                    self.generator, self.prior_box)
+                    self.generator, self.prior_box, self.support)
 
     def posterior(self) -> tuple[Tensor, Tensor]:
         """`(mu, scale)` of q(z | D) for the whole history (the prior when it is empty): `mu [d]`
@@ -113,14 +124,18 @@ class AmortizedBelief(Belief):
     def mean(self) -> Tensor:
         if self._draws is not None:
             return (self._weights @ self._draws.double()).to(self._draws.dtype)
-        return self._mu
+        return self._latent(self._mu)
+
+    def _latent(self, u: Tensor) -> Tensor:
+        """z of q's coordinates (themselves, unless q lives on the prior box)."""
+        return u if self.support is None else self.support.latent(u)
 
     def sample(self, n: int) -> Tensor:
         if self._draws is not None:
             idx = torch.multinomial(self._weights, n, replacement=True, generator=self.generator)
             return self._draws[idx]
         eps = torch.randn(n, self._mu.shape[-1], generator=self.generator, dtype=self._mu.dtype)
-        return gaussian.draws(self._mu, self._scale, eps)
+        return self._latent(gaussian.draws(self._mu, self._scale, eps))
 
     def weighted_draws(self) -> tuple[Tensor, Tensor]:
         """The importance-weighted draws `[K, d]` and their weights `[K]` (float64); before any
@@ -160,7 +175,16 @@ class AmortizedBelief(Belief):
     def sigma_points(self) -> Tensor:
         """q's 2d sigma points `[2d, d]` (`gaussian.sigma_points`): with equal weights their
         mean and covariance are q's exactly."""
-        return gaussian.sigma_points(self._mu, self._scale)
+        return self._latent(gaussian.sigma_points(self._mu, self._scale))
+
+    def linearised(self, grasps: Tensor) -> tuple[Tensor, Tensor]:
+        """The decoder's logit `[n]` of each grasp `[n, Dx]` at q's mean (z of it, on the prior
+        box) and its variance `[n]` under q with the logit linearised there: gᵀΣg for g its
+        gradient in q's coordinates (the chain rule through the box map, on the prior box)."""
+        logit, grad = self.model.linearised_logits(grasps, self._latent(self._mu))
+        if self.support is not None:
+            grad = grad * self.support.jacobian(self._mu)
+        return logit, gaussian.variance_along(self._mu, self._scale, grad)
 
     def validate(self, grasps: Tensor, what: str = "grasps") -> int:
         """Number of grasps in `[n, Dx]` embeddings; ValueError on an empty or misshapen tensor."""

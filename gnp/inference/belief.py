@@ -18,7 +18,11 @@ class AmortizedModel(Protocol):
     """An amortized posterior q(z | D) (a set encoder) with its decoder p(y | grasp, z).
 
     `x [..., n, Dx]` are per-grasp embeddings, computed once per grasp and independent of z.
+    `bounded`: q lives in the logit coordinates of each object's prior box, not on z
+    (`gnp.models.components.support`).
     """
+
+    bounded: bool
 
     def point_features(self, x: Tensor, labels: Tensor) -> Tensor:
         """`x [..., n, Dx]`, `labels [..., n]` -> per-grasp encoder features `[..., n, F]`."""

@@ -22,6 +22,7 @@ from torch.distributions import Normal
 
 from gnp.inference.belief import AmortizedModel
 from gnp.models.components import gaussian
+from gnp.models.components.support import BoxLogit
 
 WIDEN = 1.5
 """The proposal's σ over q's: heavier than q, so that the weights can move the mean by more
@@ -44,17 +45,24 @@ def log_prior(model: AmortizedModel, z: Tensor, box: tuple[Tensor, Tensor] | Non
 def importance_sample(
     model: AmortizedModel, grasps: Tensor, labels: Tensor, mu: Tensor, scale: Tensor, n: int,
     generator: torch.Generator, box: tuple[Tensor, Tensor] | None = None,
+    support: BoxLogit | None = None,
 ) -> tuple[Tensor, Tensor]:
     """`n` draws `[n, d]` from q widened by WIDEN (its scale, σ or L, times WIDEN) and their
     self-normalised weights `[n]` (float64) under prior × Π p(y_i | x_i, z) of the history
     `grasps [m, Dx]`, `labels [m]`. If no draw has prior support (q entirely outside the box),
-    the weights are equal: q alone."""
+    the weights are equal: q alone. For a q on the prior box (`support`) the draws are made in its
+    logit coordinates and mapped to z, their proposal density carried over by the map's Jacobian."""
     scale = WIDEN * scale
-    z = gaussian.draws(mu, scale, torch.randn(n, mu.shape[-1], generator=generator, dtype=mu.dtype))
+    u = gaussian.draws(mu, scale, torch.randn(n, mu.shape[-1], generator=generator, dtype=mu.dtype))
+    log_proposal = gaussian.log_prob(mu, scale, u)
+    z = u
+    if support is not None:
+        z = support.latent(u)
+        log_proposal = log_proposal - support.log_det(u)
     logits = model.logits(grasps, z)
     log_lik = -F.binary_cross_entropy_with_logits(
         logits, labels.to(logits.dtype).expand_as(logits), reduction="none").sum(-1)
-    log_w = (log_prior(model, z, box) + log_lik - gaussian.log_prob(mu, scale, z)).double()
+    log_w = (log_prior(model, z, box) + log_lik - log_proposal).double()
     if not torch.isfinite(log_w).any():
         return z, torch.full((n,), 1.0 / n, dtype=torch.float64)
     return z, torch.softmax(log_w, 0)

@@ -28,6 +28,7 @@ class GNPModel:
     def __init__(self, gnp: GNP):
         self.gnp = gnp.eval()
         self.encoder = gnp.encoder
+        self.bounded = gnp.bounded
         params = list(gnp.parameters())
         cpu32 = all(p.device.type == "cpu" and p.dtype == torch.float32 for p in params)
         self.online = OnlineGNP(gnp.encoder, gnp.decoder) if cpu32 else None

@@ -27,14 +27,18 @@ class FilterTargets:
     """`H` real histories of `n` grasps: the GNP's grasp embeddings `grasps [H, n, Eg]`, their
     labels `[H, n]`, and the filter's posterior mean and marginal variances after each prefix,
     in the latent's standardised coordinates, `mean`, `var` `[H, n, DYNAMICS_DIM]`, and its
-    covariance `cov [H, n, DYNAMICS_DIM, DYNAMICS_DIM]` (None in targets cached before it was
-    kept: a diagonal q needs only `var`)."""
+    covariance `cov [H, n, DYNAMICS_DIM, DYNAMICS_DIM]`, and the mean and covariance of the
+    particles' logit coordinates in the object's prior box, `logit_mean`, `logit_cov` (what a q
+    on the prior box fits, `gnp.models.components.support`). Targets cached before `cov` and
+    the logit moments were kept have None there: a diagonal q in the latent needs only `var`."""
 
     grasps: Tensor
     labels: Tensor
     mean: Tensor
     var: Tensor
     cov: Tensor | None = None
+    logit_mean: Tensor | None = None
+    logit_cov: Tensor | None = None
 
     def __len__(self) -> int:
         return self.grasps.shape[0]

@@ -40,6 +40,8 @@ class GNPPredictor(nn.Module):
                 context_labels: Tensor, target_grasps: Tensor, target_local: Tensor) -> Tensor:
         m = self.model
         mu, _ = m.posterior(m.embed(object_cloud, context_grasps, context_local), context_labels)
+        if (support := m.support(object_cloud)) is not None:
+            mu = support.latent(mu)
         targets = m.embed(object_cloud, target_grasps, target_local)
         return m.logits(targets, mu.unsqueeze(-2)).squeeze(-2).sigmoid()
 

@@ -14,10 +14,12 @@ from collections.abc import Mapping
 import torch
 from torch import Tensor, nn
 
+from gnp.data.prior import Box, prior_box
 from gnp.model_config import ModelConfig
 from gnp.models.components.decoder import Decoder
 from gnp.models.components.encoder import Encoder
 from gnp.models.components.grasp_embedding import GraspEmbedder
+from gnp.models.components.support import BoxLogit
 
 Batch = Mapping[str, Tensor]
 
@@ -58,7 +60,12 @@ class _GraspClassifier(nn.Module):
 
 
 class GNP(_GraspClassifier):
-    """Grasp Neural Process: embedder, set encoder q(z | D) and decoder p(y | grasp, z)."""
+    """Grasp Neural Process: embedder, set encoder q(z | D) and decoder p(y | grasp, z).
+
+    With `encoder_support: prior_box` (`bounded`), q is a Gaussian in the logit coordinates of
+    each object's prior box (`gnp.models.components.support`); the GNP then keeps the dynamics'
+    standardisation (buffers `dynamics_mean`, `dynamics_std`, set by `init_from_observation`)
+    so that it maps an object's cloud to that box itself (`support`)."""
 
     def __init__(self, config: ModelConfig | None = None):
         config = config or ModelConfig()
@@ -68,6 +75,21 @@ class GNP(_GraspClassifier):
             config.encoder_head_widths, config.latent_dim, config.encoder_pool,
             config.encoder_covariance,
         )
+        self.bounded = config.encoder_support == "prior_box"
+        if self.bounded:
+            self.register_buffer("dynamics_mean", torch.zeros(config.dynamics_dim))
+            self.register_buffer("dynamics_std", torch.ones(config.dynamics_dim))
+
+    def support(self, object_cloud: Tensor) -> BoxLogit | None:
+        """The map from q's coordinates to z for objects with clouds `[..., P, 3]`: the prior
+        box of their standardised dynamics (None when q lives on z itself)."""
+        return self.latent_box(prior_box(object_cloud)) if self.bounded else None
+
+    def latent_box(self, box: Box) -> BoxLogit:
+        """A prior box of the dynamics `[..., 5]` as the map from q's coordinates to z (its
+        bounds standardised as the latent reads the dynamics); only for a `bounded` GNP."""
+        return BoxLogit((box.low - self.dynamics_mean) / self.dynamics_std,
+                        (box.high - self.dynamics_mean) / self.dynamics_std)
 
     def posterior(
         self, grasp_emb: Tensor, labels: Tensor, mask: Tensor | None = None
@@ -106,4 +128,7 @@ def init_from_observation(gnp: GNP, observation: ObservationModel,
     dst.latent_layer.weight.zero_()
     dst.latent_layer.weight[:, :d] = w * std.to(w)
     dst.grasp_layer.bias += w @ mean.to(w)
+    if gnp.bounded:
+        gnp.dynamics_mean.copy_(mean)
+        gnp.dynamics_std.copy_(std)
     return gnp

@@ -35,6 +35,7 @@ from gnp.data.prior import prior_box
 from gnp.model_config import DYNAMICS_DIM
 from gnp.models.components import gaussian
 from gnp.models.components.encoder import Encoder
+from gnp.models.components.support import BoxLogit
 from gnp.models.distil import FilterTargets
 from gnp.models.gnp import GNP
 
@@ -79,8 +80,8 @@ def embed_geometries(model: GNP, objects: GraspDataset,
 
 class HistoryBatch:
     """Collate of geometry indices into histories: `n` of the geometry's grasps in random order
-    and θ uniform in its box (standardised), from its own seeded stream; with `targets`, as many
-    real histories drawn from them (keys `real_*`)."""
+    and θ uniform in its box (standardised; the box as `low`, `high`), from its own seeded
+    stream; with `targets`, as many real histories drawn from them (keys `real_*`)."""
 
     def __init__(self, geometries: EmbeddedGeometries, n: int, seed: int,
                  targets: FilterTargets | None = None):
@@ -96,14 +97,15 @@ class HistoryBatch:
         idx = torch.as_tensor(list(indices))
         low, high = g.low[idx], g.high[idx]
         u = torch.rand(low.shape, generator=self.generator)
-        batch = {"grasps": grasps, "theta": low + (high - low) * u}
+        batch = {"grasps": grasps, "theta": low + (high - low) * u, "low": low, "high": high}
         if self.targets is not None:
             t = self.targets
             real = torch.randint(len(t), (len(indices),), generator=self.generator)
             batch |= {"real_grasps": t.grasps[real], "real_labels": t.labels[real],
                       "real_mean": t.mean[real], "real_var": t.var[real]}
-            if t.cov is not None:
-                batch["real_cov"] = t.cov[real]
+            for name in ("cov", "logit_mean", "logit_cov"):
+                if getattr(t, name) is not None:
+                    batch[f"real_{name}"] = getattr(t, name)[real]
         return batch
 
 
@@ -135,17 +137,22 @@ def prefix_posteriors(encoder: Encoder, grasps: Tensor, labels: Tensor) -> tuple
     return encoder.head(prefix_states(encoder, encoder.point_features(grasps, labels)))
 
 
-def posterior_loss(model: GNP, grasps: Tensor, labels: Tensor, theta: Tensor) -> Tensor:
+def posterior_loss(model: GNP, grasps: Tensor, labels: Tensor, theta: Tensor,
+                   support: BoxLogit | None = None) -> Tensor:
     """Mean over histories and prefixes t = 1..n of −log q(θ | D_t) (nats per history and t),
-    θ standardised `[B, DYNAMICS_DIM]` under the first dims of q."""
+    θ standardised `[B, DYNAMICS_DIM]` under the first dims of q; for a q on the prior box
+    (`support`: the histories' boxes), of its logit coordinates u(θ) (the Jacobian of the map
+    does not depend on q, so this fits the same q)."""
     mu, scale = gaussian.leading(*prefix_posteriors(model.encoder, grasps, labels), theta.shape[-1])
-    return -gaussian.log_prob(mu, scale, theta.unsqueeze(-2)).mean()
+    target = theta if support is None else support.logit(theta)
+    return -gaussian.log_prob(mu, scale, target.unsqueeze(-2)).mean()
 
 
 def distil_loss(model: GNP, grasps: Tensor, labels: Tensor, mean: Tensor, spread: Tensor) -> Tensor:
     """Mean over histories and prefixes of E_N(mean, C)[−log q(θ | D_t)] (nats), the filter's
     posterior mean `[B, n, d]` and covariance C `[B, n, d, d]` (or, for a diagonal q, its marginal
     variances `[B, n, d]`) after each prefix: q's Gaussian cross-entropy from the filter's
-    moment-matched one, in closed form (`gaussian.cross_entropy`)."""
+    moment-matched one, in closed form (`gaussian.cross_entropy`). For a q on the prior box, the
+    moments are those of the filter's particles' logit coordinates (`FilterTargets.logit_mean`)."""
     mu, scale = gaussian.leading(*prefix_posteriors(model.encoder, grasps, labels), mean.shape[-1])
     return gaussian.cross_entropy(mu, scale, mean, spread).mean()

@@ -64,6 +64,8 @@ def evaluate_gnp(model: GNP, batches: Iterable[Batch], contexts: Sequence[int] =
             mu, scale = model.posterior(ctx[:, :k], batch["context_labels"][:, :k])
             eps = torch.randn(*mu.shape[:-1], samples, mu.shape[-1], generator=g)
             z = gaussian.draws(mu, scale, eps)
+            if (support := model.support(batch["object_cloud"])) is not None:
+                z = support.latent(z)
             probs[k].append(model.logits(tgt, z).sigmoid().mean(-2))
             sigmas[k].append(gaussian.marginal_std(mu, scale).mean(-1))
         zero = torch.zeros(tgt.shape[0], 1, model.decoder.latent_dim)

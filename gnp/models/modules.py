@@ -20,6 +20,7 @@ from torchmetrics.classification import BinaryAccuracy, BinaryAveragePrecision
 
 from gnp.model_config import ModelConfig, TrainConfig
 from gnp.models.augment import rotate_batch
+from gnp.models.components.support import BoxLogit
 from gnp.models.gnp import GNP, Batch, ObservationModel
 from gnp.models.histories import distil_loss, posterior_loss, synthetic_labels
 from gnp.models.loss import gnp_loss, observation_loss
@@ -144,12 +145,16 @@ class GNPModule(_Module):
         """−log q(θ | D_t) over the prefixes of synthetic histories labelled by the decoder, plus
         `train.distil_weight` times the distilled filter's term on the batch's real histories."""
         labels = synthetic_labels(self.model, batch["grasps"], batch["theta"])
-        nll = posterior_loss(self.model, batch["grasps"], labels, batch["theta"])
+        support = BoxLogit(batch["low"], batch["high"]) if self.model.bounded else None
+        nll = posterior_loss(self.model, batch["grasps"], labels, batch["theta"], support)
         terms = {"train/dynamics_nll": nll}
         loss = nll
         if "real_grasps" in batch:
-            distil = distil_loss(self.model, batch["real_grasps"], batch["real_labels"],
-                                 batch["real_mean"], batch.get("real_cov", batch["real_var"]))
+            if self.model.bounded:
+                target = batch["real_logit_mean"], batch["real_logit_cov"]
+            else:
+                target = batch["real_mean"], batch.get("real_cov", batch["real_var"])
+            distil = distil_loss(self.model, batch["real_grasps"], batch["real_labels"], *target)
             loss = nll + self.train_config.distil_weight * distil
             terms["train/distil"] = distil
         self.log_dict(terms | {"train/loss": loss}, on_step=False, on_epoch=True,
@@ -159,6 +164,8 @@ class GNPModule(_Module):
     def validation_step(self, batch: Batch, batch_idx: int) -> None:
         ctx, tgt = self.model.embed_batch(batch)
         mu, _ = self.model.posterior(ctx, batch["context_labels"])
+        if (support := self.model.support(batch["object_cloud"])) is not None:
+            mu = support.latent(mu)
         z = torch.stack([mu, torch.zeros_like(mu)], dim=1)
         logits, prior_logits = self.model.logits(tgt, z).unbind(1)
         self._log_validation(logits, batch["target_labels"])

@@ -3,7 +3,8 @@
 
 On `train.distil_histories` random orderings of each training object's labelled grasps, IBIS with
 `train.distil_particles` particles (the sweep's filter, on the same observation model) runs once,
-and its posterior mean and covariance after every prefix, standardised as the latent, are
+and its posterior mean and covariance after every prefix, standardised as the latent, and those
+of its particles' logit coordinates in the prior box (`gnp.models.components.support`), are
 the targets (`gnp.models.distil.FilterTargets`) of `gnp.models.histories.distil_loss`. It is part of
 training, not of the model package, because it runs a particle filter (docs/design.md §12).
 """
@@ -23,8 +24,10 @@ from torch import Tensor
 from gnp.data.dataset import GraspDataset
 from gnp.data.prior import prior_box
 from gnp.inference.models import ObservationLikelihood
+from gnp.inference.moves import weighted_moments
 from gnp.inference.particle_filter import ParticleFilter
 from gnp.model_config import DYNAMICS_DIM
+from gnp.models.components.support import BoxLogit
 from gnp.models.distil import FilterTargets
 from gnp.models.gnp import GNP, ObservationModel
 
@@ -33,24 +36,28 @@ log = logging.getLogger(__name__)
 
 def _filter_object(likelihood: ObservationLikelihood, features: Tensor, labels: Tensor,
                    box: tuple[Tensor, Tensor], orders: Tensor, n_particles: int,
-                   seeds: list[int]) -> tuple[Tensor, Tensor]:
+                   seeds: list[int]) -> tuple[Tensor, Tensor, Tensor, Tensor]:
     """IBIS's posterior mean `[R, n, DYNAMICS_DIM]` and covariance `[R, n, DYNAMICS_DIM,
     DYNAMICS_DIM]` after each prefix of every ordering `orders [R, n]` of one object's grasps
-    (decoder features `[G, H]`)."""
+    (decoder features `[G, H]`), then the same of its particles' logit coordinates in `box`."""
     torch.set_num_threads(1)
-    means, covariances = [], []
+    support = BoxLogit(*box)
+    out: list[list[Tensor]] = [[], [], [], []]
     for order, seed in zip(orders, seeds):
         pf = ParticleFilter(likelihood, *box, n_particles, "ibis", seed=seed)
-        m, v = [], []
+        steps: list[list[Tensor]] = [[], [], [], []]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             for i in order:
                 pf.update(features[i : i + 1], labels[i : i + 1])
-                m.append(pf.mean().double())
-                v.append(pf.covariance())
-        means.append(torch.stack(m))
-        covariances.append(torch.stack(v))
-    return torch.stack(means), torch.stack(covariances)
+                w = pf.weights()
+                moments = (*weighted_moments(pf.particles, w),
+                           *weighted_moments(support.logit(pf.particles), w))
+                for kept, m in zip(steps, moments):
+                    kept.append(m)
+        for kept, s in zip(out, steps):
+            kept.append(torch.stack(s))
+    return tuple(torch.stack(o) for o in out)
 
 
 @torch.no_grad()
@@ -88,7 +95,7 @@ def filter_targets(model: GNP, observation: ObservationModel, objects: GraspData
             results.append(future.result())
             if k % max(1, len(futures) // 10) == 0 or k == len(futures):
                 log.info("distil: filtered %d/%d objects", k, len(futures))
-    m = torch.cat([r[0] for r in results]).float()
-    cov = torch.cat([r[1] for r in results]).float() / (std[:, None] * std[None, :])
+    m, cov, logit_mean, logit_cov = (torch.cat([r[k] for r in results]).float() for k in range(4))
+    cov = cov / (std[:, None] * std[None, :])
     return FilterTargets(torch.cat(embedded), torch.cat(labels), (m - mean) / std,
-                         cov.diagonal(dim1=-2, dim2=-1).contiguous(), cov)
+                         cov.diagonal(dim1=-2, dim2=-1).contiguous(), cov, logit_mean, logit_cov)
