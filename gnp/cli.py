@@ -33,6 +33,14 @@ def _bench(args: argparse.Namespace) -> int:
         evaluation = None if args.config is None else load_config(args.config).evaluation
         result = inference.run_on_dataset(str(args.dataset), str(args.models), n_objects=args.objects,
                                           n_updates=args.updates, seed=args.seed, evaluation=evaluation)
+    elif args.what == "family":
+        from gnp.evaluation import posterior_family
+
+        if args.dataset is None or args.models is None or args.sweep is None:
+            raise ConfigError("gnp bench family: --dataset DIR, --models URI and --sweep DIR are required")
+        result = posterior_family.family_gaps(args.dataset, str(args.models), args.sweep, args.family,
+                                              n_objects=args.objects, n_particles=args.particles,
+                                              seed=args.seed)
     elif args.what == "train":
         from gnp.bench import train
 
@@ -185,11 +193,15 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     bench = sub.add_parser("bench", help="benchmarks, printed as JSON")
-    bench.add_argument("what", choices=["sim", "generate", "train", "inference"])
+    bench.add_argument("what", choices=["sim", "generate", "train", "inference", "family"])
     bench.add_argument("--dataset", type=Path, default=None, help="dataset folder (bench inference)")
     bench.add_argument("--models", default=None,
                        help="registered GNP (models:/gnp-boxes-gnp@champion) or bundle (bench inference)")
-    bench.add_argument("--objects", type=int, default=100, help="test objects (bench inference)")
+    bench.add_argument("--objects", type=int, default=100, help="test objects (bench inference, family)")
+    bench.add_argument("--sweep", type=Path, default=None,
+                       help="sweep folder whose IG grasps the filter replays (bench family)")
+    bench.add_argument("--family", default="boxes", help="object family (bench family)")
+    bench.add_argument("--particles", type=int, default=1000, help="IBIS particles (bench family)")
     bench.add_argument("--updates", type=int, default=25, help="updates per object (bench inference)")
     bench.add_argument("--config", type=Path, default=None,
                        help="config (bench generate; bench inference: its evaluation section's GNP belief)")

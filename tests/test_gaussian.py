@@ -64,12 +64,39 @@ def test_cross_entropy_is_the_expected_negative_log_density():
     mu, scale = _posterior(True)
     mean, target_scale = _posterior(True, seed=3)
     target = _covariance(mean, target_scale)
+    torch.manual_seed(0)
     x = MultivariateNormal(mean, target).sample((400_000,))
-    monte_carlo = -gaussian.log_prob(mu, scale, x).mean(0)
-    assert torch.allclose(gaussian.cross_entropy(mu, scale, mean, target), monte_carlo, rtol=2e-3)
+    nll = -gaussian.log_prob(mu, scale, x)
+    error = (gaussian.cross_entropy(mu, scale, mean, target) - nll.mean(0)).abs()
+    assert bool((error < 4 * nll.std(0) / len(x) ** 0.5).all())  # within Monte Carlo's noise
     diag_mu, sigma = _posterior(False)
     var = target.diagonal(dim1=-2, dim2=-1)
     assert torch.allclose(gaussian.cross_entropy(diag_mu, sigma, mean, var),
                           gaussian.cross_entropy(diag_mu, sigma, mean, target))
     with pytest.raises(ValueError, match="covariance"):
         gaussian.cross_entropy(mu, scale, mean, var)
+
+
+def test_moment_matched_families_predict_like_the_filter_once_its_posterior_is_narrow():
+    """`posterior_family.family_predictions` on a toy filter: the particles' own prediction, and
+    each family's Gaussian near it after 30 grasps; the prior-box families' draws stay in the box."""
+    from inference_toys import HIGH, LOW, Logistic
+
+    from gnp.evaluation.posterior_family import FAMILIES, family_predictions
+    from gnp.inference.particle_filter import ParticleFilter
+    from gnp.models.components.support import BoxLogit
+
+    model, g = Logistic(), torch.Generator().manual_seed(0)
+    theta, x, y = model.simulate(1, 30, g)
+    pf = ParticleFilter(model, torch.tensor(LOW), torch.tensor(HIGH), 2000, "ibis", seed=0)
+    for i in range(30):
+        pf.update(x[0, i : i + 1], y[0, i : i + 1])
+    grasps = torch.randn(50, 2, generator=g)
+    box = BoxLogit(torch.tensor(LOW, dtype=torch.float64), torch.tensor(HIGH, dtype=torch.float64))
+    predictions = family_predictions(pf, box, grasps, 4000, g)
+    assert set(predictions) == {"particles", *FAMILIES}
+    torch.testing.assert_close(predictions["particles"], pf.predict(grasps))
+    for name in FAMILIES:
+        assert float((predictions[name] - predictions["particles"]).abs().max()) < 0.05, name
+    u = box.logit(pf.particles.double())
+    assert bool(((box.latent(u) >= box.low) & (box.latent(u) <= box.high)).all())

@@ -178,3 +178,26 @@ def test_experiment_opens_on_runs_and_versions_name_their_runs(pipeline_run):
                 in version.description)
         assert f"[sweep-{sweep.data.tags['gnp.sweep_id']}](#/experiments/{experiment.experiment_id}/runs/" \
                f"{sweep.info.run_id}{UI_VIEW})" in version.description
+
+
+def test_bench_family_scores_each_gaussian_family_on_the_sweeps_grasps(pipeline_run, capsys, monkeypatch):
+    """`gnp bench family` replays the sweep GNP's IG grasps with IBIS and reports, per step, the
+    particles' median AP and each family's paired gap with an interval that holds it."""
+    import json
+
+    from gnp.cli import main
+    from gnp.evaluation.posterior_family import FAMILIES
+
+    work, report = pipeline_run
+    monkeypatch.chdir(work)
+    assert main(["bench", "family", "--dataset", report["dataset"], "--models", report["models"]["boxes"],
+                 "--sweep", report["sweep"], "--family", "boxes", "--objects", "3", "--particles", "50",
+                 "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["objects"] >= 1 and result["particles"] == 50
+    for row in result["steps"].values():
+        assert 0 < row["particles_median_ap"] <= 1
+        for name in FAMILIES:
+            gap = row[name]
+            assert gap["mean_gap_lo"] <= gap["mean_gap"] <= gap["mean_gap_hi"]
+            assert -1 <= gap["mean_gap"] <= 1

@@ -1,0 +1,110 @@
+"""What q's Gaussian family costs before any training (docs/design.md §5, "posterior family" and
+"posterior support"): the particle filter's posterior against its moment-matched Gaussians.
+
+A GNP's q is a Gaussian of some family (`model.encoder_covariance` × `model.encoder_support`), and
+the best q of a family predicts as the Gaussian of that family moment-matched to the filter's
+posterior: the AP it loses to the filter's particles is the most that training q in that family
+can reach. On a sweep's test objects, IBIS replays the sweep GNP's information-gain grasps; after
+each scored step, the per-object AP of the particles' predictions is set beside that of draws
+from each family's moment-matched Gaussian — diagonal or full covariance, on the latent z or on
+the prior box's logit coordinates u (mapped to z) — all through the same observation model, and
+the paired mean gaps with their bootstrap intervals are reported.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+from sklearn.metrics import average_precision_score
+from torch import Tensor
+
+from gnp.evaluation.parity import bootstrap_gaps
+from gnp.evaluation.runner import Point, prepare
+from gnp.evaluation.sweep import SweepStore
+from gnp.inference.models import ObservationLikelihood
+from gnp.inference.moves import weighted_moments
+from gnp.inference.particle_filter import ParticleFilter
+from gnp.models import registry
+from gnp.models.components.support import BoxLogit
+
+FAMILIES = ("latent_diagonal", "latent_full", "prior_box_diagonal", "prior_box_full")
+"""The families scored, each `SUPPORT_COVARIANCE` in `model.encoder_support`'s and
+`model.encoder_covariance`'s values."""
+JITTER = 1e-9
+"""Added to a moment-matched covariance's diagonal so that its Cholesky factor exists."""
+
+
+def _draws(mean: Tensor, cov: Tensor, diagonal: bool, eps: Tensor) -> Tensor:
+    """Draws of N(mean, cov) (its diagonal only if `diagonal`) from standard normal `eps [S, d]`."""
+    if diagonal:
+        return mean + eps * cov.diagonal().sqrt()
+    eye = torch.eye(cov.shape[0], dtype=cov.dtype)
+    return mean + eps @ torch.linalg.cholesky(cov + JITTER * eye).T
+
+
+def family_predictions(pf: ParticleFilter, box: BoxLogit, grasps: Tensor, draws: int,
+                       generator: torch.Generator) -> dict[str, Tensor]:
+    """p(stable) `[n]` of `grasps` under the filter's particles ("particles") and under each
+    family's Gaussian moment-matched to them, `draws` draws each (the same normal draws for all)."""
+    weights, theta = pf.weights(), pf.particles
+    eps = torch.randn(draws, theta.shape[1], generator=generator, dtype=torch.float64)
+    out = {"particles": pf.predict(grasps)}
+    for support in ("latent", "prior_box"):
+        points = theta if support == "latent" else box.logit(theta)
+        mean, cov = weighted_moments(points, weights)
+        for covariance in ("diagonal", "full"):
+            z = _draws(mean, cov, covariance == "diagonal", eps)
+            if support == "prior_box":
+                z = box.latent(z)
+            out[f"{support}_{covariance}"] = pf.likelihood(z.to(theta.dtype), grasps).mean(0)
+    return out
+
+
+def family_gaps(dataset: Path, models: str, sweep_root: Path, family: str, n_objects: int = 100,
+                n_particles: int = 1000, steps: Sequence[int] = (2, 5, 8, 10, 15, 25),
+                draws: int = 512, seed: int = 0, tracking_uri: str | None = None) -> dict:
+    """Per step of `steps`: the median AP of the particles and, per family of `FAMILIES`, the
+    paired mean gap of its moment-matched Gaussian to them with a 95 % bootstrap interval
+    (`mean_gap`, `mean_gap_lo`, `mean_gap_hi`), on the first `n_objects` test objects of
+    `dataset`, IBIS@`n_particles` replaying the information-gain grasps of the sweep at
+    `sweep_root` with the registered models `models` (a GNP URI: its pair)."""
+    acquired = SweepStore(sweep_root).load(family, Point("gnp", "ig"))[1]
+    gnp, observation = registry.load_pair(models, tracking_uri)
+    tests = prepare(dataset, gnp, observation, n_objects, (family,))
+    likelihood = ObservationLikelihood(observation)
+    wanted = set(steps)
+    scores: dict[int, dict[str, list[float]]] = {t: {} for t in wanted}
+    generator = torch.Generator().manual_seed(seed)
+    for i, object_id in enumerate(tests.object_ids):
+        obj = tests.pf[i]
+        if not obj.eval_labels.any() or object_id not in acquired:
+            continue
+        low, high = tests.prior_boxes[i]
+        pf = ParticleFilter(likelihood, low, high, n_particles, "ibis", seed=seed + i)
+        box = BoxLogit(low.double(), high.double())
+        for t, index in enumerate(acquired[object_id][:max(wanted)], start=1):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                pf.update(obj.pool_inputs[index : index + 1],
+                          torch.tensor([float(obj.pool_labels[index])]))
+            if t in wanted:
+                predictions = family_predictions(pf, box, obj.eval_inputs, draws, generator)
+                for name, p in predictions.items():
+                    ap = float(average_precision_score(obj.eval_labels, p.numpy()))
+                    scores[t].setdefault(name, []).append(ap)
+    rng = np.random.default_rng(seed)
+    out: dict = {"objects": len(scores[min(wanted)].get("particles", [])), "particles": n_particles,
+                 "draws": draws, "steps": {}}
+    for t in sorted(wanted):
+        base = np.asarray(scores[t]["particles"])
+        row = {"particles_median_ap": float(np.median(base))}
+        for name in FAMILIES:
+            gaps = bootstrap_gaps(np.asarray(scores[t][name]), base, 2000, rng)
+            row[name] = {k: gaps[k] for k in ("mean_gap", "mean_gap_lo", "mean_gap_hi")}
+        out["steps"][str(t)] = row
+    return out
+
