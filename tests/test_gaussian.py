@@ -100,3 +100,25 @@ def test_moment_matched_families_predict_like_the_filter_once_its_posterior_is_n
         assert float((predictions[name] - predictions["particles"]).abs().max()) < 0.05, name
     u = box.logit(pf.particles.double())
     assert bool(((box.latent(u) >= box.low) & (box.latent(u) <= box.high)).all())
+
+
+def test_box_logit_maps_into_the_box_and_back_with_its_jacobian():
+    """`BoxLogit`: z in the box, `logit` inverts `latent`, `jacobian` is dz/du (autograd), and
+    `point` (NumPy) gives what `latent` and `jacobian` give for one u; the dims past the box
+    pass unchanged."""
+    from gnp.models.components.support import BoxLogit
+
+    low, high = torch.tensor([-1.0, 0.0, 2.0]), torch.tensor([1.0, 0.5, 5.0])
+    box = BoxLogit(low, high)
+    u = torch.randn(7, 4, generator=torch.Generator().manual_seed(0)) * 3
+    z = box.latent(u)
+    assert bool(((z[:, :3] > low) & (z[:, :3] < high)).all()) and torch.equal(z[:, 3], u[:, 3])
+    torch.testing.assert_close(box.logit(z), u, rtol=1e-4, atol=1e-4)
+    one = u[0].clone().requires_grad_(True)
+    jacobian = torch.autograd.functional.jacobian(box.latent, one)
+    torch.testing.assert_close(box.jacobian(u[0]), jacobian.diagonal())
+    torch.testing.assert_close(box.log_det(u[0]), jacobian.diagonal().log().sum())
+    for got, expected in zip(box.point(u[0]), (box.latent(u[0]), box.jacobian(u[0])), strict=True):
+        torch.testing.assert_close(got, expected)
+    batched = BoxLogit(low.expand(2, 3), high.expand(2, 3))  # a box per object, draws per box
+    assert batched.latent(torch.zeros(2, 5, 4)).shape == (2, 5, 4)

@@ -181,9 +181,12 @@ class AmortizedBelief(Belief):
         """The decoder's logit `[n]` of each grasp `[n, Dx]` at q's mean (z of it, on the prior
         box) and its variance `[n]` under q with the logit linearised there: gᵀΣg for g its
         gradient in q's coordinates (the chain rule through the box map, on the prior box)."""
-        logit, grad = self.model.linearised_logits(grasps, self._latent(self._mu))
-        if self.support is not None:
-            grad = grad * self.support.jacobian(self._mu)
+        if self.support is None:
+            logit, grad = self.model.linearised_logits(grasps, self._mu)
+        else:
+            z, jacobian = self.support.point(self._mu)
+            logit, grad = self.model.linearised_logits(grasps, z)
+            grad = grad * jacobian
         return logit, gaussian.variance_along(self._mu, self._scale, grad)
 
     def validate(self, grasps: Tensor, what: str = "grasps") -> int:

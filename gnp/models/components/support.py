@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -59,3 +60,20 @@ class BoxLogit(NamedTuple):
     def log_det(self, u: Tensor) -> Tensor:
         """log |dz/du| `[...]`: log q_z(z) = log q_u(u) − log_det(u)."""
         return self.jacobian(u).log().sum(-1)
+
+    def point(self, u: Tensor) -> tuple[Tensor, Tensor]:
+        """`latent(u)` and `jacobian(u)` of one u `[d]` (a belief's linearisation point) of one
+        box, in NumPy for a CPU tensor without gradient: the dozen torch operations on five
+        numbers cost more than the rest of a linearised information-gain pass
+        (`gnp.inference.online`)."""
+        if not u.is_cpu or u.requires_grad or self.low.dim() != 1:
+            return self.latent(u), self.jacobian(u)
+        x = u.numpy()
+        low = self.low.numpy().astype(x.dtype, copy=False)
+        width = self.high.numpy().astype(x.dtype, copy=False) - low
+        b = low.shape[0]
+        s = 1.0 / (1.0 + np.exp(-x[:b]))
+        z, jacobian = x.copy(), np.ones_like(x)
+        z[:b] = low + width * s
+        jacobian[:b] = width * s * (1.0 - s)
+        return torch.from_numpy(z), torch.from_numpy(jacobian)
