@@ -44,6 +44,7 @@ HASHES: dict[str, tuple[str, str]] = {
     "shapenet_cpu_200_test": ("859644359cf7bdc1", "01df06113951af32"),
     "shapenet_cpu_200_test_importance": ("56029f98aa616274", "01df06113951af32"),
     "shapenet_cpu_distil": ("ad694fd78d0dc5a3", "3b4eef1fef3ef731"),
+    "shapenet_cpu_distil_box": ("df16b4779cfceb77", "3b4eef1fef3ef731"),
     "shapenet_cpu_distil_seed1": ("e95312ffe48dfef7", "3e95911078ba78e1"),
     "shapenet_cpu_dynamics": ("0fa893021bef39a1", "3b4eef1fef3ef731"),
     "shapenet_cpu_dynamics_small_t": ("3f920d1e4a6f5aee", "3b4eef1fef3ef731"),
@@ -92,6 +93,9 @@ VARIANTS: dict[str, tuple[str, set[str]]] = {
     "boxes_cpu_distil_full": ("boxes_cpu_distil_long", {"name", "model.encoder_covariance"}),
     "boxes_cpu_distil_box": ("boxes_cpu_distil_long", {"name", "model.encoder_covariance",
                                                        "model.encoder_support"}),
+    "shapenet_cpu_distil_box": ("shapenet_cpu_distil", {"name", "model.encoder_covariance",
+                                                        "model.encoder_support", "train.epochs",
+                                                        "train.lr_schedule", "train.checkpoint"}),
 }
 """Ablations that repeat another ablation's settings (an ablation extends no ablation) and must
 differ from it only in these fields (dotted; a group covers its fields): an edit to the one that
