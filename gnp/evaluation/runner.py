@@ -120,10 +120,12 @@ def prepare(root, gnp: GNP, observation: ObservationModel, max_objects: int | No
 
 def latent_stats(cfg: Config, dataset_root, family: str) -> tuple[Tensor, Tensor] | None:
     """θ's (mean, std) by which the GNP's latent reads as the dynamics, for its importance
-    weights' prior box; None when it does not (no dynamics term) or no weights are asked for
-    (by the sweep's GNP or its front)."""
+    weights' prior box or a q on the prior box (`model.encoder_support`); None when it does not
+    (no dynamics term) or neither asks for it."""
     ev = cfg.evaluation
-    if not (ev.gnp_importance_samples or ev.front_importance_samples) or cfg.train.dynamics_weight == 0:
+    boxed = cfg.model.encoder_support == "prior_box"
+    weighted = ev.gnp_importance_samples or ev.front_importance_samples
+    if not (weighted or boxed) or cfg.train.dynamics_weight == 0:
         return None
     if not cfg.train.dynamics_standardise:
         return torch.zeros(DYNAMICS_DIM), torch.ones(DYNAMICS_DIM)
