@@ -13,6 +13,7 @@ the paired mean gaps with their bootstrap intervals are reported.
 
 from __future__ import annotations
 
+import logging
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -34,6 +35,8 @@ from gnp.models.components.support import BoxLogit
 FAMILIES = ("latent_diagonal", "latent_full", "prior_box_diagonal", "prior_box_full")
 """The families scored, each `SUPPORT_COVARIANCE` in `model.encoder_support`'s and
 `model.encoder_covariance`'s values."""
+log = logging.getLogger(__name__)
+
 JITTER = 1e-9
 """Added to a moment-matched covariance's diagonal so that its Cholesky factor exists."""
 
@@ -96,6 +99,8 @@ def family_gaps(dataset: Path, models: str, sweep_root: Path, family: str, n_obj
                 for name, p in predictions.items():
                     ap = float(average_precision_score(obj.eval_labels, p.numpy()))
                     scores[t].setdefault(name, []).append(ap)
+        if (i + 1) % 10 == 0 or i + 1 == len(tests.object_ids):
+            log.info("bench family: %d/%d test objects filtered", i + 1, len(tests.object_ids))
     rng = np.random.default_rng(seed)
     out: dict = {"objects": len(scores[min(wanted)].get("particles", [])), "particles": n_particles,
                  "draws": draws, "steps": {}}
