@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import json
 import signal
 import sys
@@ -38,6 +39,7 @@ def _bench(args: argparse.Namespace) -> int:
 
         if args.dataset is None or args.models is None or args.sweep is None:
             raise ConfigError("gnp bench family: --dataset DIR, --models URI and --sweep DIR are required")
+        logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")  # progress, to stderr
         result = posterior_family.family_gaps(args.dataset, str(args.models), args.sweep, args.family,
                                               n_objects=args.objects, n_particles=args.particles,
                                               seed=args.seed)
