@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from prefect import flow, get_run_logger, task
 from prefect.futures import as_completed
@@ -19,8 +20,10 @@ from gnp.caching import cached, record_path, was_cached
 from gnp.config import Config
 from gnp.data import generate as gen
 from gnp.data import store
-from gnp.data.objects import ObjectSpec
 from gnp.runtime import task_runner
+
+if TYPE_CHECKING:
+    from gnp.data.objects import ObjectSpec
 
 
 def _chunk_record(cfg: Config, root: Path, index: int, **_: object) -> Path:

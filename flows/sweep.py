@@ -14,7 +14,8 @@ Fig. 10 demo, the timing of the front's beliefs (`gnp.evaluation.front`; run onc
 is done, so that nothing else of the sweep disturbs it), the MLflow logging
 (`gnp.evaluation.mlflow_runs`) and the figures (`gnp.analysis.sweep_artifacts`) are tasks too,
 each reusing what the sweep folder already holds; a finished sweep (`sweep.json`) is returned
-as it is.
+as it is. Torch, the models and the figures are imported in the tasks that use them, so that a
+flow run (a served one is a fresh process) starts without them.
 """
 
 from __future__ import annotations
@@ -25,22 +26,17 @@ from pathlib import Path
 
 import mlflow
 import pandas as pd
-import torch
 from prefect import flow, get_run_logger, task
 from prefect.cache_policies import NO_CACHE
 from prefect.futures import wait
 
 from flows import sweep_cache
 from gnp import tracking
-from gnp.analysis import sweep_artifacts
 from gnp.atomic import open_atomic
-from gnp.bench.inference import run_on_sweep
 from gnp.config import Config, ConfigError
-from gnp.evaluation import mlflow_runs, runner
-from gnp.evaluation.demo import run_demo
 from gnp.evaluation.front import BENCH_FILE, front_table
+from gnp.evaluation.names import Point
 from gnp.evaluation.parity import parity_table
-from gnp.evaluation.reference import reference_ap
 from gnp.evaluation.sweep import (
     DEMO_FILE,
     DONE_FILE,
@@ -62,10 +58,14 @@ from gnp.runtime import task_runner
 
 @task(name="evaluate-point", task_run_name="{family}-{point.key}-{shard[0]}of{shard[1]}", retries=1,
       **sweep_cache.POINT)
-def evaluate_point(cfg: Config, dataset_root: Path, sweep_root: Path, family: str, point: runner.Point,
+def evaluate_point(cfg: Config, dataset_root: Path, sweep_root: Path, family: str, point: Point,
                    models: FamilyModels, tracking_uri: str | None = None, shard: Shard = WHOLE) -> str:
     """Evaluate one point (or one object shard of it) on the family's test objects and save its
     records and the time it ran (unless done); returns the point's key."""
+    import torch
+
+    from gnp.evaluation import runner
+
     store = SweepStore(sweep_root)
     if store.done(family, point, shard):
         return point.key
@@ -84,7 +84,7 @@ def evaluate_point(cfg: Config, dataset_root: Path, sweep_root: Path, family: st
 
 
 @task(name="merge-point", task_run_name="{family}-{point.key}-merge", **sweep_cache.MERGE)
-def merge_point(sweep_root: Path, family: str, point: runner.Point, n: int) -> str:
+def merge_point(sweep_root: Path, family: str, point: Point, n: int) -> str:
     """Join a point's `n` finished object shards into the point (`SweepStore.merge`)."""
     SweepStore(sweep_root).merge(family, point, n)
     return point.key
@@ -95,6 +95,11 @@ def reference_levels(cfg: Config, dataset_root: Path, sweep_root: Path, family: 
                      models: FamilyModels, tracking_uri: str | None = None) -> pd.DataFrame:
     """The family's per-object reference APs (`gnp.evaluation.reference`), kept in the sweep
     folder so that a rerun reuses them."""
+    import torch
+
+    from gnp.evaluation import runner
+    from gnp.evaluation.reference import reference_ap
+
     store = SweepStore(sweep_root)
     name = references_name(family)
     if (kept := store.read_table(name)) is not None:
@@ -112,6 +117,8 @@ def demo_table(cfg: Config, sweep_root: Path, models: FamilyModels,
                tracking_uri: str | None = None) -> pd.DataFrame:
     """The Fig. 10 table (`gnp.evaluation.demo`) of the Boxes GNP, simulated once per sweep and
     kept as `fig10_demo.csv`."""
+    from gnp.evaluation.demo import run_demo
+
     store = SweepStore(sweep_root)
     if (kept := store.read_table(DEMO_FILE)) is not None:
         return kept
@@ -127,6 +134,8 @@ def bench_front(cfg: Config, dataset_root: Path, sweep_root: Path, models: dict[
     """CPU time of each belief of the front, per family (`gnp.bench.inference.run_on_sweep`, one
     thread), kept as `bench.json` so that a rerun reuses it. Run it when nothing else of the
     sweep runs."""
+    from gnp.bench.inference import run_on_sweep
+
     path = Path(sweep_root) / BENCH_FILE
     if path.is_file():
         return json.loads(path.read_text())
@@ -139,9 +148,34 @@ def bench_front(cfg: Config, dataset_root: Path, sweep_root: Path, models: dict[
     return result
 
 
-parent_run = task(name="sweep-run", **sweep_cache.PARENT)(mlflow_runs.parent_run)
-log_points = task(name="log-points", cache_policy=NO_CACHE)(mlflow_runs.log_points)
-figures_and_tables = task(name="sweep-figures", cache_policy=NO_CACHE)(sweep_artifacts.figures_and_tables)
+@task(name="sweep-run", **sweep_cache.PARENT)
+def parent_run(cfg: Config, sweep_root: Path, sid: str, dataset_root: Path, models: dict[str, FamilyModels],
+               tracking_uri: str | None = None) -> str:
+    """The sweep's MLflow parent run (`gnp.evaluation.mlflow_runs.parent_run`)."""
+    from gnp.evaluation import mlflow_runs
+
+    return mlflow_runs.parent_run(cfg, sweep_root, sid, dataset_root, models, tracking_uri)
+
+
+@task(name="log-points", cache_policy=NO_CACHE)
+def log_points(cfg: Config, sweep_root: Path, parent: str, dataset_root: Path, models: dict[str, FamilyModels],
+               metrics: pd.DataFrame, tracking_uri: str | None = None) -> list[str]:
+    """The points' `evaluate` runs not logged yet (`gnp.evaluation.mlflow_runs.log_points`)."""
+    from gnp.evaluation import mlflow_runs
+
+    return mlflow_runs.log_points(cfg, sweep_root, parent, dataset_root, models, metrics, tracking_uri)
+
+
+@task(name="sweep-figures", cache_policy=NO_CACHE)
+def figures_and_tables(sweep_root: Path, parent: str, metrics: pd.DataFrame, timings: pd.DataFrame,
+                       references: pd.DataFrame, parity: pd.DataFrame, front: pd.DataFrame,
+                       demo: pd.DataFrame | None, note: str, tracking_uri: str | None = None) -> list[str]:
+    """The sweep's figures and tables, logged to its parent run
+    (`gnp.analysis.sweep_artifacts.figures_and_tables`)."""
+    from gnp.analysis import sweep_artifacts
+
+    return sweep_artifacts.figures_and_tables(sweep_root, parent, metrics, timings, references, parity,
+                                              front, demo, note, tracking_uri)
 
 
 def set_bench_aside(sweep_root: Path) -> Path | None:

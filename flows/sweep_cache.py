@@ -11,7 +11,7 @@ from gnp import tracking
 from gnp.caching import cached, record_path
 from gnp.config import Config
 from gnp.evaluation.front import BENCH_FILE
-from gnp.evaluation.runner import Point
+from gnp.evaluation.names import Point
 from gnp.evaluation.sweep import DEMO_FILE, PARENT_FILE, WHOLE, Shard, SweepStore, references_name
 from gnp.models.registry import FamilyModels
 

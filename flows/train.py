@@ -3,7 +3,8 @@
 One task per (family, kind), run one after the other (each training already uses every core),
 the observation model first: a GNP trained on synthetic objects is labelled by it.
 A rerun resumes each training from its last checkpoint (`gnp.training.train.train`); a
-finished, registered training comes back from Prefect's cache (`gnp.caching`).
+finished, registered training comes back from Prefect's cache (`gnp.caching`). The training is
+imported in its task, so that a flow run (a served one is a fresh process) starts without torch.
 """
 
 from __future__ import annotations
@@ -20,7 +21,6 @@ from gnp.data.generate import read_manifest
 from gnp.models import train_run
 from gnp.models.identity import KINDS, Kind, default_out
 from gnp.models.training import TrainResult, summary
-from gnp.training import train as training
 
 
 def _out(cfg: Config, dataset_root: Path, family: str, kind: Kind) -> Path:
@@ -43,6 +43,8 @@ def _train_intact(cfg: Config, dataset_root: Path, family: str, kind: Kind,
 @task(name="train-model", task_run_name="train-{family}-{kind}", **cached(_train_record, _train_intact))
 def train_task(cfg: Config, dataset_root: Path, family: str, kind: Kind,
                tracking_uri: str | None) -> TrainResult:
+    from gnp.training import train as training
+
     return training.train(cfg, dataset_root, kind, tracking_uri=tracking_uri, family=family)
 
 

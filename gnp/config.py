@@ -57,6 +57,10 @@ ShapeKind = Literal[
 ]
 ALL_SHAPES: tuple[str, ...] = ShapeKind.__args__  # type: ignore[attr-defined]
 
+Strategy = Literal["random", "ig"]
+STRATEGIES: tuple[str, ...] = Strategy.__args__  # type: ignore[attr-defined]
+"""The acquisition strategies by name (`gnp.acquisition`): random, and information gain."""
+
 
 class FamilyConfig(_Strict):
     """One object family and how many geometries of it go to each split."""
@@ -181,7 +185,7 @@ class EvaluationConfig(_Strict):
     (`gnp-is0-replay`) when its own GNP is not one-pass; () = none. Each K is at least 1."""
     max_objects: int | None = Field(default=None, ge=1)
     """Evaluate only the first test objects (CPU configs); None = all."""
-    strategies: tuple[Literal["random", "ig"], ...] = ("random", "ig")
+    strategies: tuple[Strategy, ...] = ("random", "ig")
     particle_counts: tuple[int, ...] = (10, 100, 1000, 10000)
     pf_algorithms: tuple[Literal["sis", "ibis"], ...] = Field(default=("sis", "ibis"),
                                                              serialization_alias="pf_methods")

@@ -14,6 +14,7 @@ import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from types import ModuleType
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -47,8 +48,9 @@ QUIET_WARNINGS = (
 def configure_environment(home: Path | None = None) -> None:
     """Set the defaults above, a writable PREFECT_HOME (default `./.prefect`) and INFO for the
     `gnp` loggers, which Prefect then shows (PREFECT_LOGGING_EXTRA_LOGGERS); silence the
-    libraries' lines that are not progress (`QUIET_LOGGERS`, `QUIET_WARNINGS`, PyBullet's build
-    banner). Task-run state lines are left out (the flows log one line per unit of work)."""
+    libraries' lines that are not progress (`QUIET_LOGGERS`, `QUIET_WARNINGS`; PyBullet's build
+    banner is silenced where gnp imports it, `import_pybullet`). Task-run state lines are left
+    out (the flows log one line per unit of work)."""
     import warnings
 
     for key, value in DEFAULTS.items():
@@ -62,32 +64,33 @@ def configure_environment(home: Path | None = None) -> None:
             logging.getLogger(name).setLevel(logging.WARNING)
     for category, message in QUIET_WARNINGS:
         warnings.filterwarnings("ignore", message=message, category=category)
-    quiet_pybullet()
 
 
-def quiet_pybullet() -> None:
-    """Import PyBullet with its C-level "pybullet build time" banner (stderr) sent to /dev/null: every
-    process that imports gnp's simulator (each task-runner worker) would print it otherwise."""
+def import_pybullet() -> ModuleType:
+    """PyBullet, imported with its C-level "pybullet build time" banner (stderr) sent to /dev/null:
+    every process that imports gnp's simulator (each task-runner worker) would print it otherwise.
+    The modules that use PyBullet import it through this (`pb = import_pybullet()`)."""
     import sys
 
     if "pybullet" in sys.modules:
-        return
+        return sys.modules["pybullet"]
     try:
         sys.stderr.flush()
         saved = os.dup(2)
     except (OSError, ValueError):  # no real stderr (a notebook kernel, a closed descriptor)
-        import pybullet  # noqa: F401
+        import pybullet
 
-        return
+        return pybullet
     try:
         with open(os.devnull, "w") as null:
             os.dup2(null.fileno(), 2)
-            import pybullet  # noqa: F401
+            import pybullet
 
             _flush_c_stdio()  # in case the banner sits in a C stdio buffer
     finally:
         os.dup2(saved, 2)
         os.close(saved)
+    return pybullet
 
 
 @contextmanager

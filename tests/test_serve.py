@@ -2,7 +2,8 @@
 triggers of `pipeline/gnp` through the API on the smoke config (sized down to the session's
 tiny pipeline by overrides). The first leaves the same MLflow runs and models as the tiny
 pipeline run in-process; the second comes back with every task Cached, adds no MLflow run or
-model version and takes at most a third of the first's wall time."""
+model version and takes at most a third of the first's wall time. A served flow run is a fresh
+process, so what importing the flows costs is in every run's wall time: it stays free of torch."""
 
 from __future__ import annotations
 
@@ -126,6 +127,16 @@ def _store(uri: str) -> tuple[Counter, dict, dict]:
     return runs, versions, experiment.tags
 
 
+def test_a_served_flow_run_imports_no_torch():
+    """The process of a served flow run imports `gnp.cli` (the script `gnp serve` runs) and
+    `flows.pipeline`; neither loads torch, Lightning, PyBullet or trimesh, which a rerun that
+    finds every unit Cached never uses (the tasks that do import them)."""
+    heavy = ("torch", "lightning", "pybullet", "trimesh")
+    code = f"import sys, gnp.cli, flows.pipeline; print(sorted(set({heavy!r}) & set(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout
+
+
 @pytest.mark.slow  # 15 min on 2 loaded cores: run with -m slow
 def test_served_pipeline_matches_the_cli_and_reruns_cached(tiny_pipeline, served):
     api, work, uri = served
@@ -145,4 +156,5 @@ def test_served_pipeline_matches_the_cli_and_reruns_cached(tiny_pipeline, served
     assert tasks and Counter(t.state.name for t in tasks) == Counter({"Cached": len(tasks)})
     assert {t.name.split("-")[0] for t in tasks} >= {"train", "track", "sweep"}
     assert _store(uri) == _store(tiny_pipeline.tracking_uri)  # no run, no version added
+    print(f"wall time: first {wall_first:.1f} s, second {wall_second:.1f} s ({wall_second / wall_first:.2f})")
     assert wall_second <= wall_first / 3, (wall_first, wall_second)

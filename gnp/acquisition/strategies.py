@@ -13,12 +13,12 @@ import torch
 from torch import Tensor
 
 from gnp.acquisition import bald, info_gain, random
+from gnp.config import STRATEGIES
 from gnp.inference.amortized import AmortizedBelief
 from gnp.inference.belief import Belief, check_grasps
 from gnp.inference.particle_filter import ParticleFilter
 
 Score = Callable[[Belief, Tensor], Tensor]
-STRATEGIES = ("random", "ig")
 
 
 def score(strategy: str | Score, belief: Belief, candidates: Tensor) -> Tensor:

@@ -3,7 +3,8 @@
 `flows/generate.py` maps `run_chunk` over the plan on a process pool; each step here is plain
 Python, testable without Prefect. A dataset's identity is the hash of (config without runtime
 fields, generator version): the default output folder is named after it, so a rerun with the
-same config finds finished chunks and reuses them.
+same config finds finished chunks and reuses them. The objects and the simulator are imported by
+the steps that use them, so that finding a finished dataset (`finished`) loads neither.
 """
 
 from __future__ import annotations
@@ -16,15 +17,16 @@ import tempfile
 import time
 from importlib import metadata
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
 from gnp.config import Config, ConfigError
 from gnp.data import store
-from gnp.data.chunks import label_chunk, make_chunks
-from gnp.data.objects import ObjectSpec, object_specs
-from gnp.objects import load_mesh_dir
+
+if TYPE_CHECKING:
+    from gnp.data.objects import ObjectSpec
 
 GENERATOR_VERSION = "2"
 """Bump when a change to objects, simulation or features changes what a config produces."""
@@ -64,6 +66,8 @@ def check_inputs(cfg: Config, out: Path) -> None:
     for fam in cfg.families:
         if fam.name != "meshes":
             continue
+        from gnp.objects import load_mesh_dir
+
         needed = fam.train_geometries + fam.test_geometries
         try:
             geometries, rejected = load_mesh_dir(fam.mesh_dir)
@@ -78,11 +82,16 @@ def check_inputs(cfg: Config, out: Path) -> None:
 
 def plan(cfg: Config) -> list[tuple[ObjectSpec, ...]]:
     """The chunks of a config, in a fixed order (their index names their folder)."""
+    from gnp.data.chunks import make_chunks
+    from gnp.data.objects import object_specs
+
     return make_chunks(object_specs(cfg), cfg.objects_per_chunk)
 
 
 def run_chunk(cfg: Config, root: Path, index: int, chunk: tuple[ObjectSpec, ...]) -> dict:
     """Label and write one chunk, unless it is already finished and intact; returns its summary."""
+    from gnp.data.chunks import label_chunk
+
     done = store.read_done(root, index)
     if done is not None:
         return done["summary"] | {"reused": True}

@@ -20,12 +20,15 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
 from gnp.atomic import open_atomic, publish, temporary_dir
-from gnp.data.objects import LabelledObject
+
+if TYPE_CHECKING:
+    from gnp.data.objects import LabelledObject
 
 OBJECTS, GRASPS = "objects.parquet", "grasps.parquet"
 OBJECT_CLOUDS, LOCAL_CLOUDS = "object_clouds.npy", "local_clouds.npy"

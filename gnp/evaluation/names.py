@@ -1,18 +1,65 @@
-"""The names sweep results are read by (docs/design.md §9): the step metrics, the params of
-`evaluate` runs and the columns of the sweep tables, with the older names that sweeps already in
-MLflow and on disk carry.
+"""The names sweep results are read by (docs/design.md §9): a sweep point (`Point`, whose key
+names its files and runs), the step metrics, the params of `evaluate` runs and the columns of the
+sweep tables, with the older names that sweeps already in MLflow and on disk carry.
 
-Free of torch and the models, so that `gnp.analysis` reads results without loading either.
+Free of torch and the models, so that `gnp.analysis` reads results, and a rerun finds a finished
+sweep (`gnp.evaluation.sweep`), without loading either.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
 
 import pandas as pd
 
-if TYPE_CHECKING:
-    from gnp.evaluation.runner import Point
+from gnp.config import STRATEGIES
+
+BELIEFS = ("gnp", "pf")
+"""The two kinds of belief a point evaluates: the GNP's amortized posterior, a particle filter."""
+
+
+@dataclass(frozen=True)
+class Point:
+    """One sweep point: a belief (`BELIEFS`), its acquisition strategy and, for a particle
+    filter, its particle count, algorithm (sis, ibis) and whether it replays the GNP's grasps.
+
+    A GNP that replays them is a belief of the front (`gnp.evaluation.front`): the encoder's
+    one-pass posterior with `importance_samples` = K weighted draws (0: none,
+    `gnp.evaluation.beliefs.front_options`); `importance_samples` is None for every other point,
+    whose GNP is the one the config's `evaluation` section sets."""
+
+    belief: str
+    strategy: str
+    n_particles: int = 0
+    pf_algorithm: str = "ibis"
+    replay: bool = False
+    importance_samples: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.belief not in BELIEFS:
+            raise ValueError(f"belief must be one of {BELIEFS}, got {self.belief!r}")
+        if self.strategy not in STRATEGIES:
+            raise ValueError(f"strategy must be one of {STRATEGIES}, got {self.strategy!r}")
+        if self.belief == "pf" and self.n_particles < 1:
+            raise ValueError("a particle filter needs n_particles >= 1")
+        front = self.belief == "gnp" and self.replay
+        if front != (self.importance_samples is not None):
+            raise ValueError("a GNP replaying the sweep's grasps needs importance_samples (0 for the "
+                             "one-pass GNP), and only it takes them")
+        if front and (self.importance_samples < 0 or self.strategy != "ig"):
+            raise ValueError(f"a replaying GNP replays IG grasps with importance_samples >= 0, got "
+                             f"{self.strategy!r}, {self.importance_samples}")
+
+    @property
+    def key(self) -> str:
+        """`gnp-STRATEGY`, `gnp-isK-replay` or `pf-ALGORITHM-N-SOURCE` (docs/design.md §9): the
+        name of the point's files in the sweep folder and of its `evaluate` runs, so what a
+        resumed sweep reuses."""
+        if self.belief == "gnp":
+            return f"gnp-is{self.importance_samples}-replay" if self.replay else f"gnp-{self.strategy}"
+        source = "replay" if self.replay else self.strategy
+        return f"pf-{self.pf_algorithm}-{self.n_particles}-{source}"
+
 
 STEP_METRICS = ("ap_median", "ap_q25", "ap_q75", "success_f20", "success_f15", "success_f10",
                 "minforce_success", "minforce_regret")

@@ -4,6 +4,8 @@ A point is a `Point`; its per-object records are saved as `points/<family>--<key
 (atomic), so an interrupted sweep reruns only the points that are missing. A point may run as
 object shards, merged when all are done (so a slow point keeps every worker busy). PF points and
 the front's GNP points that replay the GNP's grasps wait for the GNP IG point of the same family.
+Free of torch and the models (the records are aggregated where the tables are made), so that a
+rerun finds a finished sweep without loading either.
 """
 
 from __future__ import annotations
@@ -17,8 +19,7 @@ import pandas as pd
 
 from gnp.atomic import open_atomic
 from gnp.config import Config
-from gnp.evaluation.names import STEP_METRICS, current_names
-from gnp.evaluation.runner import Point, aggregate
+from gnp.evaluation.names import STEP_METRICS, Point, current_names
 
 if TYPE_CHECKING:
     from gnp.models.registry import FamilyModels
@@ -181,6 +182,8 @@ class SweepStore:
 
 def metrics_table(results: dict[tuple[str, Point], pd.DataFrame], planners: tuple[str, ...]) -> pd.DataFrame:
     """Step metrics of every (family, point, planner), with the point's params as columns."""
+    from gnp.evaluation.runner import aggregate
+
     frames = []
     for (family, point), records in results.items():
         for planner in planners:

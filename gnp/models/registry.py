@@ -9,7 +9,8 @@ then left for a user to move (`MlflowClient().set_registered_model_alias(...)`).
 Evaluation, sweeps, `gnp evaluate --model URI`, the report and robots load models by URI:
 `models:/gnp-boxes-gnp/3`, `models:/gnp-boxes-gnp@champion` or `models:/gnp-boxes-gnp/latest`.
 A GNP comes with the observation model trained beside it (same `gnp.train_key`), which the
-particle filters and the reference levels need: `resolve` finds it.
+particle filters and the reference levels need: `resolve` finds it. Torch is imported where
+weights are read or written, so that naming and finding versions (a cached rerun) does without it.
 """
 
 from __future__ import annotations
@@ -20,15 +21,17 @@ import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mlflow
-import torch
 from mlflow.entities.model_registry import ModelVersion
 from mlflow.exceptions import MlflowException
-from torch import nn
 
 from gnp import tracking
 from gnp.config import ConfigError
+
+if TYPE_CHECKING:
+    from torch import nn
 
 CHAMPION = "champion"
 """The alias a user moves to the version everyone should use; training sets it only once."""
@@ -55,6 +58,8 @@ def latest_alias(config_name: str) -> str:
 
 def weights_digest(model: nn.Module) -> str:
     """sha256 of a module's parameters and buffers (names, dtypes, shapes, values)."""
+    import torch
+
     h = hashlib.sha256()
     for key, value in sorted(model.state_dict().items()):
         t = value.detach().cpu().contiguous()
@@ -221,6 +226,8 @@ itself is a torch.export program, which keeps only the forward pass)."""
 
 
 def save_weights(path: Path, kind: str, model: nn.Module) -> Path:
+    import torch
+
     torch.save({"kind": kind, "model_config": model.config.model_dump(mode="json"),
                 "state_dict": model.state_dict()}, path)
     return path
@@ -232,6 +239,8 @@ _LOADED: dict[tuple[str, str], nn.Module] = {}
 def load_model(uri: str, tracking_uri: str | None = None) -> nn.Module:
     """The GNP or observation model of a registered version, in eval mode (rebuilt from its
     `extra_files/weights.pt`); cached per process and version."""
+    import torch
+
     from gnp.model_config import ModelConfig
     from gnp.models.gnp import GNP, ObservationModel
 

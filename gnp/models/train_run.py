@@ -3,16 +3,17 @@
 Each training is one run `train-FAMILY-KIND` in the config's experiment, tagged `gnp.stage=train`.
 A resumed training continues its run while the parameters are the same (MLflow params are
 write-once); a run left RUNNING by a killed process is closed; a finished training whose run and
-registered version exist is found again, so that a rerun logs and registers nothing.
+registered version exist is found again, so that a rerun logs and registers nothing. Lightning and
+the models are imported where a run is logged, so that finding a finished training loads neither.
 """
 
 from __future__ import annotations
 
 import logging
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mlflow
-from lightning.pytorch.loggers import MLFlowLogger
 from mlflow.entities import Run
 from mlflow.entities.model_registry import ModelVersion
 from mlflow.exceptions import MlflowException
@@ -20,9 +21,12 @@ from mlflow.exceptions import MlflowException
 from gnp import tracking
 from gnp.config import Config
 from gnp.models import registry
-from gnp.models.export import log_model
-from gnp.models.gnp import GNP, Batch, ObservationModel
 from gnp.models.identity import FINISHED_FILE, RUN_ID_FILE, Kind, train_key
+
+if TYPE_CHECKING:
+    from lightning.pytorch.loggers import MLFlowLogger
+
+    from gnp.models.gnp import GNP, Batch, ObservationModel
 
 log = logging.getLogger(__name__)
 
@@ -65,6 +69,8 @@ def run_logger(cfg: Config, kind: Kind, family: str, manifest: dict, root: Path,
     A resumed training continues the run recorded in `out` unless a parameter changed; a new
     run then names the old one in `gnp.resumed_from`.
     """
+    from lightning.pytorch.loggers import MLFlowLogger
+
     client = mlflow.MlflowClient(uri)
     params = _params(cfg)
     previous = _recorded_run(client, out) if resuming else None
@@ -108,6 +114,8 @@ def record(cfg: Config, kind: Kind, family: str, dataset_hash: str, run_id: str,
     """Log the evaluation (`eval/*`, `probe/*`, `best/val_bce`) and the model in the training's
     run, and tag its new registered version with the training's identity and `tags`; returns
     the version and the model's URI."""
+    from gnp.models.export import log_model
+
     name = registry.registered_name(family, kind)
     mlflow.set_tracking_uri(uri)
     with mlflow.start_run(run_id=run_id):

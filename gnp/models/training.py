@@ -3,7 +3,8 @@ summary table of several (`gnp.training.train.train` makes them).
 
 `TrainResult` stays in this module, below the training that makes it (docs/design.md §12),
 because Prefect's cache keeps each finished training's result pickled under this module's name
-(`flows/train.py`): a rerun of an earlier training reads it back from here.
+(`flows/train.py`): a rerun of an earlier training reads it back from here. The module imports
+neither torch nor the models, so that reading it back loads neither.
 """
 
 from __future__ import annotations
@@ -13,7 +14,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from gnp.models.identity import Kind
-from gnp.models.metrics import EVAL_CONTEXTS
 
 
 @dataclass(frozen=True)
@@ -48,7 +48,7 @@ def summary(results: Sequence[TrainResult]) -> str:
         by_kind = {r.kind: r for r in results if r.family == family}
         lines.append(f"validation AP, family {family} (held-out grasps of the training objects)")
         if (gnp := by_kind.get("gnp")) is not None:
-            sizes = [k for k in EVAL_CONTEXTS if f"ap_ctx_{k}" in gnp.evaluation]
+            sizes = sorted(int(k.rsplit("_", 1)[1]) for k in gnp.evaluation if k.startswith("ap_ctx_"))
             lines.append("  context grasps     " + "".join(f"{k:>8d}" for k in sizes))
             lines.append("  GNP AP             "
                          + "".join(f"{gnp.evaluation[f'ap_ctx_{k}']:8.3f}" for k in sizes))

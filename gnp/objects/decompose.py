@@ -15,11 +15,13 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
-import pybullet
 import trimesh
 from scipy.spatial import QhullError
 
 from gnp.objects.geometry import GeometryError
+from gnp.runtime import import_pybullet
+
+pybullet = import_pybullet()
 
 CONVEX_TOLERANCE = 0.02
 """A mesh whose volume is within this fraction of its hull's volume counts as convex."""

@@ -30,13 +30,15 @@ import tempfile
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as pb
 
 from gnp.config import LabelConfig
 from gnp.objects.dynamics import Dynamics, principal_frame
 from gnp.objects.geometry import Geometry
+from gnp.runtime import import_pybullet
 from gnp.sim.grasps import Grasps, perpendicular
 from gnp.sim.hand import FINGER_OPEN, PAD_DEPTH, hand_in_object, hand_urdf
+
+pb = import_pybullet()
 
 DT = 1.0 / 240.0
 CLOSE_SPEED = 0.1
