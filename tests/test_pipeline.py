@@ -194,7 +194,7 @@ def test_bench_family_scores_each_gaussian_family_on_the_sweeps_grasps(pipeline_
                  "--sweep", report["sweep"], "--family", "boxes", "--objects", "3", "--particles", "50",
                  "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
-    assert result["objects"] >= 1 and result["particles"] == 50
+    assert result["objects"] >= 1 and result["particles"] == 50 and result["steps"]
     for row in result["steps"].values():
         assert 0 < row["particles_median_ap"] <= 1
         for name in FAMILIES:

@@ -24,7 +24,8 @@ from sklearn.metrics import average_precision_score
 from torch import Tensor
 
 from gnp.evaluation.parity import bootstrap_gaps
-from gnp.evaluation.runner import Point, prepare
+from gnp.evaluation.names import Point
+from gnp.evaluation.runner import prepare
 from gnp.evaluation.sweep import SweepStore
 from gnp.inference.models import ObservationLikelihood
 from gnp.inference.moves import weighted_moments
@@ -70,9 +71,9 @@ def family_predictions(pf: ParticleFilter, box: BoxLogit, grasps: Tensor, draws:
 def family_gaps(dataset: Path, models: str, sweep_root: Path, family: str, n_objects: int = 100,
                 n_particles: int = 1000, steps: Sequence[int] = (2, 5, 8, 10, 15, 25),
                 draws: int = 512, seed: int = 0, tracking_uri: str | None = None) -> dict:
-    """Per step of `steps`: the median AP of the particles and, per family of `FAMILIES`, the
-    paired mean gap of its moment-matched Gaussian to them with a 95 % bootstrap interval
-    (`mean_gap`, `mean_gap_lo`, `mean_gap_hi`), on the first `n_objects` test objects of
+    """Per step of `steps` that the sweep's grasps reach: the median AP of the particles and, per
+    family of `FAMILIES`, the paired mean gap of its moment-matched Gaussian to them with a 95 %
+    bootstrap interval (`mean_gap`, `mean_gap_lo`, `mean_gap_hi`), on the first `n_objects` test objects of
     `dataset`, IBIS@`n_particles` replaying the information-gain grasps of the sweep at
     `sweep_root` with the registered models `models` (a GNP URI: its pair)."""
     acquired = SweepStore(sweep_root).load(family, Point("gnp", "ig"))[1]
@@ -102,9 +103,10 @@ def family_gaps(dataset: Path, models: str, sweep_root: Path, family: str, n_obj
         if (i + 1) % 10 == 0 or i + 1 == len(tests.object_ids):
             log.info("bench family: %d/%d test objects filtered", i + 1, len(tests.object_ids))
     rng = np.random.default_rng(seed)
-    out: dict = {"objects": len(scores[min(wanted)].get("particles", [])), "particles": n_particles,
-                 "draws": draws, "steps": {}}
-    for t in sorted(wanted):
+    reached = sorted(t for t in wanted if scores[t])  # a sweep of fewer steps stops short of some
+    out: dict = {"objects": len(scores[reached[0]]["particles"]) if reached else 0,
+                 "particles": n_particles, "draws": draws, "steps": {}}
+    for t in reached:
         base = np.asarray(scores[t]["particles"])
         row = {"particles_median_ap": float(np.median(base))}
         for name in FAMILIES:
