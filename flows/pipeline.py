@@ -15,10 +15,9 @@ import mlflow
 from prefect import flow
 
 from flows.generate import generate_flow
-from flows.serve import resolve_config
 from flows.sweep import sweep_flow
 from flows.train import train_flow
-from gnp.config import Config
+from gnp.config import Config, resolve_config
 from gnp.data.store import sha256
 from gnp.models import registry
 from gnp.models.registry import FamilyModels
@@ -61,7 +60,7 @@ def pipeline_flow(config: str | dict[str, Any] = "configs/smoke.yaml",
                   overrides: dict[str, Any] | None = None, tracking_uri: str | None = None,
                   workers: int | None = None) -> dict:
     """Run every stage of a config (a YAML path, relative to the folder the flow runs in, or
-    the config's mapping) with `overrides` (`flows.serve.resolve_config`); returns where the
+    the config's mapping) with `overrides` (`gnp.config.resolve_config`); returns where the
     dataset, models and sweep results are. The `pipeline/gnp` deployment of `gnp serve`."""
     cfg = resolve_config(config, overrides)
     uri = check_reachable(tracking_uri)  # an unreachable store fails here, before any simulation

@@ -8,65 +8,28 @@ runs each flow run they get, in a process of its own, in the folder it was start
   models given by URI (`gnp sweep CONFIG [--model URI]`).
 
 Both take `config` (a YAML path relative to that folder, or the config's mapping) and
-`overrides` (`resolve_config`), so a run is triggered with
+`overrides` (`gnp.config.resolve_config`), so a run is triggered with
 `prefect deployment run 'pipeline/gnp' --param config=configs/boxes_cpu.yaml`, from the UI's
 Run button, or on a schedule; `tracking_uri` and `workers` are those of the command line.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 from prefect import flow
-from pydantic import ValidationError
 
-from gnp.config import Config, ConfigError, load_config
+from gnp.config import resolve_config
 
 DEPLOYMENT = "gnp"
 """The name of both deployments (`pipeline/gnp`, `sweep-config/gnp`)."""
-
-
-def resolve_config(config: str | dict[str, Any], overrides: dict[str, Any] | None = None) -> Config:
-    """The config a flow run asks for: the YAML file `config` (its `extends` resolved) or the
-    mapping `config`, with `overrides` merged over it. Overrides are nested mappings or dotted
-    keys (`{"train.epochs": 5, "evaluation": {"particle_counts": [10]}}`): mappings merge key
-    by key, anything else (lists too) is replaced. Errors name the field, as `load_config`'s."""
-    base = load_config(Path(config)).model_dump(mode="json") if isinstance(config, str) else config
-    where = config if isinstance(config, str) else "config"
-    data = _merge(base, _nest(overrides or {}))
-    try:
-        return Config.model_validate(data)
-    except ValidationError as e:
-        fields = "; ".join(f"{'.'.join(map(str, err['loc']))}: {err['msg']}" for err in e.errors())
-        raise ConfigError(f"{where} with overrides {overrides}: invalid config: {fields}") from None
-
-
-def _nest(overrides: dict[str, Any]) -> dict[str, Any]:
-    """Dotted keys (`train.epochs`) as nested mappings."""
-    out: dict[str, Any] = {}
-    for key, value in overrides.items():
-        *parents, last = key.split(".")
-        node = out
-        for part in parents:
-            node = node.setdefault(part, {})
-        node[last] = _nest(value) if isinstance(value, dict) else value
-    return out
-
-
-def _merge(base: dict[str, Any], update: dict[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for key, value in update.items():
-        both = isinstance(value, dict) and isinstance(out.get(key), dict)
-        out[key] = _merge(out[key], value) if both else value
-    return out
 
 
 @flow(name="sweep-config")
 def sweep_config_flow(config: str | dict[str, Any] = "configs/smoke.yaml",
                       overrides: dict[str, Any] | None = None, models: list[str] | None = None,
                       tracking_uri: str | None = None, workers: int | None = None) -> dict:
-    """Every sweep point of a config (`resolve_config`) on its dataset (generated or reused):
+    """Every sweep point of a config (`gnp.config.resolve_config`) on its dataset (generated or reused):
     of the registered GNPs in `models` (`models:/gnp-boxes-gnp@champion`, one per family, each
     with its observation model), else of the config's own trainings (trained or reused)."""
     from flows.generate import generate_flow

@@ -11,7 +11,7 @@ from __future__ import annotations
 import hashlib
 import json
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -425,3 +425,30 @@ def load_config(path: str | Path, **overrides: object) -> Config:
         return Config.model_validate(data)
     except ValidationError as e:
         raise ConfigError(_format_errors(path, e)) from None
+
+
+def resolve_config(config: str | Path | dict[str, Any], overrides: dict[str, Any] | None = None) -> Config:
+    """The config a flow run or a command asks for: the YAML file `config` (its `extends` resolved)
+    or the mapping `config`, with `overrides` merged over it. Overrides are nested mappings or
+    dotted keys (`{"train.epochs": 5, "evaluation": {"particle_counts": [10]}}`): mappings merge
+    key by key, anything else (lists too) is replaced. Errors name the field, as `load_config`'s."""
+    is_file = isinstance(config, str | Path)
+    base = load_config(Path(config)).model_dump(mode="json") if is_file else config
+    where = config if is_file else "config"
+    try:
+        return Config.model_validate(_merged(base, _nested(overrides or {})))
+    except ValidationError as e:
+        fields = "; ".join(f"{'.'.join(map(str, err['loc']))}: {err['msg']}" for err in e.errors())
+        raise ConfigError(f"{where} with overrides {overrides}: invalid config: {fields}") from None
+
+
+def _nested(overrides: dict[str, Any]) -> dict[str, Any]:
+    """Dotted keys (`train.epochs`) as nested mappings."""
+    out: dict[str, Any] = {}
+    for key, value in overrides.items():
+        *parents, last = key.split(".")
+        node = out
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[last] = _nested(value) if isinstance(value, dict) else value
+    return out

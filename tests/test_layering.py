@@ -29,14 +29,15 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("gnp.training",),
     ("gnp.analysis",),
     ("gnp.bench",),
-    ("flows",),
+    ("flows", "flows.generate", "flows.generate_bench", "flows.pipeline", "flows.serve",
+     "flows.sweep", "flows.sweep_cache", "flows.train"),
     ("gnp.cli",),
 )
 """Low to high. Each entry is a unit: a module, or a package with everything under it. The
 first layer is the foundation every other one uses: the package `gnp` itself (its `__init__`),
 atomic writes, cache policies, the config schema, the process environment and MLflow's names;
 its modules import one another, but not round a cycle."""
-CONTAINERS = {"gnp"}
+CONTAINERS = {"gnp", "flows"}
 """Units that are packages holding other units: they stand for their `__init__` alone."""
 
 

@@ -21,7 +21,7 @@ import mlflow
 import pytest
 from processes import stop_group
 
-from flows.serve import resolve_config
+from gnp.config import resolve_config
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
