@@ -15,7 +15,7 @@ Two questions, asked of held-out test objects after k of their evaluation grasps
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import torch
@@ -38,10 +38,12 @@ def _r2(truth: np.ndarray, predicted: np.ndarray) -> float:
 
 
 @torch.inference_mode()
-def _embed(model: GNP, data: GraspDataset, n_grasps: int) -> tuple[torch.Tensor, torch.Tensor]:
+def _embed(model: GNP, data: GraspDataset, n_grasps: int
+           ) -> tuple[torch.Tensor, torch.Tensor, Callable[[torch.Tensor], torch.Tensor]]:
     """Embeddings `[n, n_grasps, E]` and labels `[n, n_grasps]` of each object's first grasps
-    (computed once; every context size slices them)."""
-    embeddings, labels = [], []
+    (computed once; every context size slices them), and the map from q's coordinates `[n, d]`
+    to the latent (each object's prior box for a q on it, else the identity)."""
+    embeddings, labels, clouds = [], [], []
     for start in range(0, len(data), _CHUNK):
         items = [data[i] for i in range(start, min(start + _CHUNK, len(data)))]
         cloud = torch.stack([it["object_cloud"] for it in items])
@@ -49,7 +51,9 @@ def _embed(model: GNP, data: GraspDataset, n_grasps: int) -> tuple[torch.Tensor,
         local = torch.stack([it["local"][:n_grasps] for it in items])
         embeddings.append(model.embed(cloud, grasps, local))
         labels.append(torch.stack([it["labels"][:n_grasps] for it in items]))
-    return torch.cat(embeddings), torch.cat(labels)
+        clouds.append(cloud)
+    support = model.support(torch.cat(clouds))
+    return torch.cat(embeddings), torch.cat(labels), (lambda u: u) if support is None else support.latent
 
 
 def _siblings(data: GraspDataset) -> np.ndarray:
@@ -85,8 +89,8 @@ def latent_probe(model: GNP, train: GraspDataset, test: GraspDataset,
     if not usable or len(test) < 2:
         return {}
     first_target = max(usable)
-    emb_train, y_train = _embed(model, train, first_target)
-    emb_test, y_test = _embed(model, test, n_test)
+    emb_train, y_train, latent_train = _embed(model, train, first_target)
+    emb_test, y_test, latent_test = _embed(model, test, n_test)
     labels = y_test[:, first_target:].numpy()
     other = _siblings(test)
     theta_train, theta_test = train.dynamics, test.dynamics
@@ -94,8 +98,8 @@ def latent_probe(model: GNP, train: GraspDataset, test: GraspDataset,
     targets = emb_test[:, first_target:]
     for k in usable:
         with torch.inference_mode():
-            z_train = model.posterior(emb_train[:, :k], y_train[:, :k])[0].numpy()
-            z = model.posterior(emb_test[:, :k], y_test[:, :k])[0]
+            z_train = latent_train(model.posterior(emb_train[:, :k], y_train[:, :k])[0]).numpy()
+            z = latent_test(model.posterior(emb_test[:, :k], y_test[:, :k])[0])
             own = model.logits(targets, z.unsqueeze(1)).squeeze(1).sigmoid().numpy()
             swapped = model.logits(targets, z[other].unsqueeze(1)).squeeze(1).sigmoid().numpy()
         z_test = z.numpy()
