@@ -558,6 +558,11 @@ def test_distilled_filter_targets_are_the_filters_posteriors_on_real_histories(
         tgt = trained.embed(batch["object_cloud"], batch["target_grasps"], batch["target_local"])
         expected = trained.logits(tgt, z.unsqueeze(-2)).squeeze(-2).sigmoid()
         torch.testing.assert_close(registered(*[batch[k] for k in GNPPredictor.input_names]), expected)
+    belief = registered_belief(boxed_result.model_uri, uri, object_cloud=item["object_cloud"])
+    for got, want in zip(belief.support, trained.support(item["object_cloud"]), strict=True):
+        torch.testing.assert_close(got, want)  # a robot's belief on the object's own box
+    with pytest.raises(ConfigError, match="object_cloud"):
+        registered_belief(boxed_result.model_uri, uri)
 
 
 def test_distil_loss_is_the_cross_entropy_from_the_filters_gaussian() -> None:

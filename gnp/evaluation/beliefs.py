@@ -72,10 +72,13 @@ def describe(belief: AmortizedBelief) -> dict[str, str]:
 
 
 def registered_belief(model_uri: str, tracking_uri: str | None = None, seed: int = 0,
-                      prior_box: tuple[Tensor, Tensor] | None = None) -> AmortizedBelief:
+                      prior_box: tuple[Tensor, Tensor] | None = None,
+                      object_cloud: Tensor | None = None) -> AmortizedBelief:
     """The belief of a registered GNP (`models:/gnp-FAMILY-gnp/VERSION` or `@ALIAS`), as its
-    version's `gnp.belief.*` tags specify it: what a robot runs. `ConfigError` for a version
-    registered before those tags were written (build it with `gnp_belief` and the config)."""
+    version's `gnp.belief.*` tags specify it: what a robot runs. A GNP whose q lives on the prior
+    box (`model.encoder_support`) takes the box from the object's cloud `[P, 3]` (or `prior_box`,
+    in the latent's coordinates). `ConfigError` for a version registered before those tags were
+    written (build it with `gnp_belief` and the config)."""
     store = registry.registry_store(tracking_uri)
     version = registry.get_version(mlflow.MlflowClient(store, store), model_uri)
     spec = {k.removeprefix(BELIEF_TAG): v for k, v in version.tags.items() if k.startswith(BELIEF_TAG)}
@@ -85,6 +88,11 @@ def registered_belief(model_uri: str, tracking_uri: str | None = None, seed: int
                           "gnp.evaluation.beliefs.gnp_belief(config.evaluation, GNPModel(gnp))")
     evaluation = EvaluationConfig.model_validate_strings(spec)
     gnp = registry.load_model(registry.version_uri(version), tracking_uri)
+    if prior_box is None and object_cloud is not None:
+        prior_box = gnp.support(object_cloud)
+    if gnp.bounded and prior_box is None:
+        raise ConfigError(f"{model_uri}: its q lives on each object's prior box "
+                          "(model.encoder_support: prior_box): give the object's cloud (object_cloud)")
     return gnp_belief(evaluation, GNPModel(gnp), seed, prior_box)
 
 
