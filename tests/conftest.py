@@ -14,6 +14,7 @@ from gnp.config import Config
 from gnp.runtime import configure_environment
 
 configure_environment(Path(tempfile.mkdtemp(prefix="gnp-prefect-home-")))
+os.environ.setdefault("GNP_MESH_CACHE", tempfile.mkdtemp(prefix="gnp-mesh-cache-"))  # not ./data
 
 
 @pytest.fixture(scope="session")

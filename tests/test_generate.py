@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 import pybullet_data
 import pytest
+import trimesh
 import yaml
 
 from gnp.config import Config, ConfigError, load_config
@@ -157,6 +158,30 @@ def test_mesh_folder_with_nothing_usable_fails_at_once(tmp_path):
         {"name": "meshes", "train_geometries": 1, "test_geometries": 0, "mesh_dir": str(meshes)}]))
     with pytest.raises(ConfigError, match=r"mesh_dir .*meshes: 0 usable meshes, 1 needed.*broken.obj"):
         gen.check_inputs(cfg, tmp_path / "out")
+
+
+def test_mesh_check_loads_only_the_geometries_the_config_uses(tmp_path, monkeypatch):
+    """check_inputs reads a mesh folder only until the config's geometries are found (skipping
+    a broken file), and caches them: the labelling loads none of them again."""
+    from gnp.data.objects import geometry_for
+    from gnp.objects import loader
+
+    monkeypatch.setenv(gen.MESH_CACHE_ENV, str(tmp_path / "cache"))
+    loads = []
+    real = loader._load_mesh
+    monkeypatch.setattr(loader, "_load_mesh", lambda path, name: loads.append(name) or real(path, name))
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    for i in range(5):
+        trimesh.creation.box(extents=[0.03 + 0.01 * i, 0.03, 0.02]).export(meshes / f"box{i}.obj")
+    (meshes / "box1b.obj").write_bytes(os.urandom(256))
+    cfg = Config.model_validate(dict(TINY, families=[
+        {"name": "meshes", "train_geometries": 2, "test_geometries": 1, "mesh_dir": str(meshes)}]))
+    gen.check_inputs(cfg, tmp_path / "out")
+    assert loads == ["box0.obj", "box1.obj", "box1b.obj", "box2.obj"], "box3, box4 are not read"
+    geometries = [geometry_for(cfg.family("meshes"), i, cfg.seed) for i in range(3)]
+    assert [g.geometry_id for g in geometries] == ["box0", "box1", "box2"]
+    assert len(loads) == 4, "the geometries come from the mesh cache"
 
 
 def test_meshes_family_reads_pybullet_random_urdfs_as_they_ship(tmp_path):

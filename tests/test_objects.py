@@ -18,7 +18,9 @@ from gnp.objects import (
     SHAPE_GENERATORS,
     Dynamics,
     Geometry,
+    MeshCollection,
     convex_parts,
+    index_mesh_dir,
     load_mesh_dir,
     make_box,
     make_geometry,
@@ -28,6 +30,7 @@ from gnp.objects import (
     sample_shape,
 )
 from gnp.objects.geometry import MAX_DIMENSION
+from gnp.objects.loader import file_digest
 
 SEEDS = range(4)
 
@@ -410,3 +413,130 @@ def test_convex_parts_vhacd_is_deterministic() -> None:
     a, b = convex_parts(_l_shape(), "ell"), convex_parts(_l_shape(), "ell")
     assert len(a) == len(b) >= 2
     assert all(np.array_equal(p.vertices, q.vertices) for p, q in zip(a, b, strict=True))
+
+
+def _collection_files(folder: Path) -> None:
+    """Five usable meshes, one broken file between them, and a duplicate shape, in name order."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for i, name in enumerate(["a.obj", "b.stl", "d.obj", "e.ply", "f.obj"]):
+        trimesh.creation.box(extents=[0.03 + 0.01 * i, 0.03, 0.02]).export(folder / name)
+    (folder / "c_broken.obj").write_bytes(np.random.default_rng(0).bytes(2048))
+    shutil.copy(folder / "a.obj", folder / "g_same_as_a.obj")
+
+
+@pytest.fixture
+def loads(monkeypatch: pytest.MonkeyPatch) -> list[str]:
+    """The files the mesh loader reads (relative names), in order."""
+    from gnp.objects import loader
+
+    seen: list[str] = []
+    real = loader._load_mesh
+
+    def counting(path: Path, name: str) -> trimesh.Trimesh:
+        seen.append(name)
+        return real(path, name)
+
+    monkeypatch.setattr(loader, "_load_mesh", counting)
+    return seen
+
+
+def test_mesh_index_lists_files_without_loading_a_mesh(tmp_path: Path, loads: list[str]) -> None:
+    _collection_files(tmp_path)
+    (tmp_path / "notes.txt").write_text("not a mesh")
+    copy_pybullet_objects(tmp_path / "pb", ("000",))
+
+    index = index_mesh_dir(tmp_path)
+
+    assert loads == []
+    assert [f.name for f in index.files] == [
+        "a.obj", "b.stl", "c_broken.obj", "d.obj", "e.ply", "f.obj", "g_same_as_a.obj",
+        "notes.txt", "pb/duck_vhacd.urdf", "pb/random_urdfs/000/000.urdf"]
+    by_name = {f.name: f for f in index.files}
+    assert by_name["notes.txt"].rejection == "notes.txt: unsupported format .txt"
+    assert by_name["a.obj"].rejection is None and by_name["a.obj"].size == (tmp_path / "a.obj").stat().st_size
+    assert by_name["pb/random_urdfs/000/000.urdf"].geometry_id == "pb/random_urdfs/000/000"
+    assert by_name["pb/random_urdfs/000/000.urdf"].references == (
+        (tmp_path / "pb/random_urdfs/000/000.obj").resolve(),)
+    assert file_digest(by_name["a.obj"]) == file_digest(by_name["g_same_as_a.obj"]), "by content"
+    assert file_digest(by_name["a.obj"]) != file_digest(by_name["d.obj"])
+
+
+def test_mesh_collection_loads_only_the_files_asked_for(tmp_path: Path, loads: list[str]) -> None:
+    _collection_files(tmp_path)
+    everything, all_rejections = load_mesh_dir(tmp_path)
+    loads.clear()
+
+    collection = MeshCollection(tmp_path)
+    assert collection.usable(2) == 2 and loads == ["a.obj", "b.stl"], "c_broken.obj is not read"
+    assert collection.rejections() == []
+    third = collection.geometry(2)
+    assert loads == ["a.obj", "b.stl", "c_broken.obj", "d.obj"], "the broken file is skipped"
+    assert third.geometry_id == "d" and [r.path.name for r in collection.rejections()] == ["c_broken.obj"]
+    assert [g.geometry_id for g in collection.geometries(3)] == ["a", "b", "d"]
+    assert len(loads) == 4, "geometries already made are not loaded again"
+    # the first n geometries are those of the whole collection, whatever n
+    assert [g.geometry_id for g in everything] == ["a", "b", "d", "e", "f"]
+    assert np.array_equal(third.mesh.vertices, everything[2].mesh.vertices)
+    assert collection.usable(10) == 5 and collection.complete
+    assert collection.rejections() == all_rejections
+    assert "same shape as a.obj" in all_rejections[-1].reason
+    with pytest.raises(IndexError, match="geometry 5 asked for, 5 usable"):
+        collection.geometry(5)
+
+
+def test_mesh_cache_is_reused_and_a_changed_file_is_loaded_again(tmp_path: Path,
+                                                                 loads: list[str]) -> None:
+    folder, cache = tmp_path / "meshes", tmp_path / "cache"
+    _collection_files(folder)
+    first = MeshCollection(folder, cache)
+    made = first.geometries()
+    assert "g_same_as_a.obj" not in loads, "a's bytes: found in the cache a.obj filled"
+    assert len(loads) == 6 and first.loads == 6 and len(list(cache.rglob("*.npz"))) == 6
+
+    loads.clear()
+    second = MeshCollection(folder, cache)
+    again = second.geometries()
+    assert loads == [] and second.loads == 0, "everything comes from the cache"
+    assert second.rejections() == first.rejections()
+    assert [r.reason.split(":")[0] for r in second.rejections()] == ["c_broken.obj", "g_same_as_a.obj"]
+    for a, b in zip(made, again, strict=True):
+        assert a.geometry_id == b.geometry_id and a.meta == b.meta
+        assert np.array_equal(a.mesh.vertices, b.mesh.vertices) and np.array_equal(a.mesh.faces, b.mesh.faces)
+        assert len(a.parts) == len(b.parts) and all(
+            np.array_equal(p.vertices, q.vertices) and np.array_equal(p.faces, q.faces)
+            for p, q in zip(a.parts, b.parts))
+    assert second.geometry(1).mesh.is_watertight and second.geometry(1).mesh.volume > 0
+
+    trimesh.creation.box(extents=[0.09, 0.05, 0.02]).export(folder / "b.stl")  # b changes
+    third = MeshCollection(folder, cache)
+    assert np.allclose(third.geometry(1).extents, [0.09, 0.05, 0.02])
+    assert loads == ["b.stl"], "only the changed file is loaded again"
+    (folder / "c_broken.obj").unlink()  # its rejection is gone, the others stay cached
+    assert [g.geometry_id for g in MeshCollection(folder, cache).geometries()] == ["a", "b", "d", "e", "f"]
+    assert loads == ["b.stl"]
+
+
+def test_a_corrupt_cache_entry_is_made_again(tmp_path: Path, loads: list[str]) -> None:
+    folder, cache = tmp_path / "meshes", tmp_path / "cache"
+    folder.mkdir()
+    trimesh.creation.box(extents=[0.03, 0.04, 0.05]).export(folder / "box.obj")
+    MeshCollection(folder, cache).geometries()
+    (entry,) = cache.rglob("*.npz")
+    entry.write_bytes(b"not a zip")
+    assert np.allclose(MeshCollection(folder, cache).geometry(0).extents, [0.03, 0.04, 0.05])
+    assert loads == ["box.obj", "box.obj"]
+    assert MeshCollection(folder, cache).geometries() and len(loads) == 2, "and written again"
+
+
+def test_cached_rejections_name_their_own_file(tmp_path: Path) -> None:
+    folder, cache = tmp_path / "meshes", tmp_path / "cache"
+    folder.mkdir()
+    junk = np.random.default_rng(1).bytes(1024)
+    for name in ("x.obj", "y.obj", "z.stl"):
+        (folder / name).write_bytes(junk)
+    (folder / "empty.ply").write_bytes(b"")
+    _, uncached = load_mesh_dir(folder)
+    for _ in range(2):  # filling the cache, then reading it
+        collection = MeshCollection(folder, cache)
+        assert collection.usable() == 0 and collection.rejections() == uncached
+    assert [r.reason.split(":")[0] for r in uncached] == ["empty.ply", "x.obj", "y.obj", "z.stl"]

@@ -32,6 +32,13 @@ GENERATOR_VERSION = "2"
 """Bump when a change to objects, simulation or features changes what a config produces."""
 
 DEFAULT_ROOT = Path("data")
+MESH_CACHE_ENV = "GNP_MESH_CACHE"
+"""The environment variable naming the folder of processed mesh files (default
+`data/.mesh-cache`): what each file of a mesh collection became, by its content digest."""
+
+
+def mesh_cache_dir() -> Path:
+    return Path(os.environ.get(MESH_CACHE_ENV) or DEFAULT_ROOT / ".mesh-cache")
 
 
 def dataset_hash(cfg: Config) -> str:
@@ -54,6 +61,9 @@ def default_out(cfg: Config) -> Path:
 def check_inputs(cfg: Config, out: Path) -> None:
     """Fail before any simulation: unwritable output, mesh folders without enough usable meshes.
 
+    A mesh folder's files are loaded (or read from the mesh cache) only until the config's
+    geometries are found; what was loaded is cached for the workers that label them.
+
     Raises `ConfigError` naming the folder and what is wrong.
     """
     try:
@@ -66,17 +76,18 @@ def check_inputs(cfg: Config, out: Path) -> None:
     for fam in cfg.families:
         if fam.name != "meshes":
             continue
-        from gnp.objects import load_mesh_dir
+        from gnp.objects import MeshCollection
 
         needed = fam.train_geometries + fam.test_geometries
         try:
-            geometries, rejected = load_mesh_dir(fam.mesh_dir)
+            collection = MeshCollection(fam.mesh_dir, mesh_cache_dir())
+            usable = collection.usable(needed)  # loads and caches these (and the rejected between)
         except OSError as e:
             raise ConfigError(f"families.meshes.mesh_dir {fam.mesh_dir}: {e}") from None
-        if len(geometries) < needed:
-            reasons = "; ".join(r.reason for r in rejected[:10]) or "no mesh files"
+        if usable < needed:
+            reasons = "; ".join(r.reason for r in collection.rejections()[:10]) or "no mesh files"
             raise ConfigError(
-                f"families.meshes.mesh_dir {fam.mesh_dir}: {len(geometries)} usable meshes, "
+                f"families.meshes.mesh_dir {fam.mesh_dir}: {usable} usable meshes, "
                 f"{needed} needed (train_geometries + test_geometries). Rejected: {reasons}")
 
 

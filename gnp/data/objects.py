@@ -15,7 +15,7 @@ import numpy as np
 
 from gnp.config import Config, FamilyConfig
 from gnp.data.features import dense_cloud, global_cloud, local_clouds
-from gnp.objects import FAMILY_CODE, Dynamics, Geometry, load_mesh_dir, make_geometry, sample_dynamics
+from gnp.objects import FAMILY_CODE, Dynamics, Geometry, MeshCollection, make_geometry, sample_dynamics
 from gnp.sim.grasps import Grasps, sample_grasps
 from gnp.sim.labeller import Labeller
 
@@ -61,21 +61,30 @@ def role_counts(cfg: Config, split: Split) -> dict[str, int]:
 
 
 @functools.cache
-def _mesh_family(mesh_dir: str) -> tuple[Geometry, ...]:
-    geometries, _ = load_mesh_dir(mesh_dir)
-    return tuple(geometries)
+def _mesh_collection(mesh_dir: str) -> MeshCollection:
+    from gnp.data.generate import mesh_cache_dir
+
+    return MeshCollection(mesh_dir, mesh_cache_dir())
+
+
+def mesh_family(fam: FamilyConfig) -> MeshCollection:
+    """The mesh collection of a meshes family (indexed once per process; files are loaded when a
+    geometry is asked for, through the mesh cache, `gnp.data.generate.mesh_cache_dir`)."""
+    return _mesh_collection(str(fam.mesh_dir))
 
 
 def usable_geometries(fam: FamilyConfig) -> int | None:
-    """How many usable geometries a mesh folder holds (read once per process); None for the
-    generated families, which have no limit."""
-    return len(_mesh_family(str(fam.mesh_dir))) if fam.name == "meshes" else None
+    """How many of the geometries a meshes family asks for (train + test) its folder offers;
+    None for the generated families, which have no limit."""
+    if fam.name != "meshes":
+        return None
+    return mesh_family(fam).usable(fam.train_geometries + fam.test_geometries)
 
 
 def geometry_for(fam: FamilyConfig, index: int, seed: int) -> Geometry:
     """Geometry `index` of a family: generated, or the index-th usable file of a mesh folder."""
     if fam.name == "meshes":
-        return _mesh_family(str(fam.mesh_dir))[index]
+        return mesh_family(fam).geometry(index)
     return make_geometry(fam, index, seed)
 
 

@@ -14,7 +14,7 @@ from gnp.objects.boxes import make_box, sample_box
 from gnp.objects.decompose import convex_parts
 from gnp.objects.dynamics import Dynamics, principal_frame, sample_com, sample_dynamics
 from gnp.objects.geometry import MAX_DIMENSION, Geometry, GeometryError, check_geometry
-from gnp.objects.loader import Rejection, load_mesh_dir
+from gnp.objects.loader import MeshCollection, Rejection, index_mesh_dir, load_mesh_dir
 from gnp.objects.procedural import SHAPE_GENERATORS, sample_shape
 
 FAMILY_CODE: dict[str, int] = {"boxes": 1, "shapenet_style": 2, "meshes": 3}
@@ -24,7 +24,7 @@ FAMILY_CODE: dict[str, int] = {"boxes": 1, "shapenet_style": 2, "meshes": 3}
 def make_geometry(family: FamilyConfig, index: int, seed: int) -> Geometry:
     """Geometry number `index` of a generated family, deterministic in (family, index, seed).
 
-    The "meshes" family is not generated: load it with `load_mesh_dir(family.mesh_dir)`.
+    The "meshes" family is not generated: read it with `MeshCollection(family.mesh_dir)`.
     """
     if index < 0:
         raise ValueError(f"geometry index must be non-negative, got {index}")
@@ -35,7 +35,7 @@ def make_geometry(family: FamilyConfig, index: int, seed: int) -> Geometry:
         kind = family.shapes[index % len(family.shapes)]
         return sample_shape(kind, f"shapenet_style-{index:05d}-{kind}", rng)
     raise ValueError(
-        f"family {family.name!r} is loaded from files, not generated: use load_mesh_dir"
+        f"family {family.name!r} is loaded from files, not generated: use load_mesh_dir or MeshCollection"
     )
 
 
@@ -46,9 +46,11 @@ __all__ = [
     "Dynamics",
     "Geometry",
     "GeometryError",
+    "MeshCollection",
     "Rejection",
     "check_geometry",
     "convex_parts",
+    "index_mesh_dir",
     "load_mesh_dir",
     "make_box",
     "make_geometry",
