@@ -23,32 +23,21 @@ import torch
 from sklearn.metrics import average_precision_score
 from torch import Tensor
 
-from gnp.evaluation.parity import bootstrap_gaps
 from gnp.evaluation.names import Point
+from gnp.evaluation.parity import bootstrap_gaps
 from gnp.evaluation.runner import prepare
 from gnp.evaluation.sweep import SweepStore
 from gnp.inference.models import ObservationLikelihood
-from gnp.inference.moves import weighted_moments
+from gnp.inference.moves import fit_gaussian
 from gnp.inference.particle_filter import ParticleFilter
 from gnp.models import registry
+from gnp.models.components import gaussian
 from gnp.models.components.support import BoxLogit
 
 FAMILIES = ("latent_diagonal", "latent_full", "prior_box_diagonal", "prior_box_full")
 """The families scored, each `SUPPORT_COVARIANCE` in `model.encoder_support`'s and
 `model.encoder_covariance`'s values."""
 log = logging.getLogger(__name__)
-
-JITTER = 1e-9
-"""Added to a moment-matched covariance's diagonal so that its Cholesky factor exists."""
-
-
-def _draws(mean: Tensor, cov: Tensor, diagonal: bool, eps: Tensor) -> Tensor:
-    """Draws of N(mean, cov) (its diagonal only if `diagonal`) from standard normal `eps [S, d]`."""
-    if diagonal:
-        return mean + eps * cov.diagonal().sqrt()
-    eye = torch.eye(cov.shape[0], dtype=cov.dtype)
-    return mean + eps @ torch.linalg.cholesky(cov + JITTER * eye).T
-
 
 def family_predictions(pf: ParticleFilter, box: BoxLogit, grasps: Tensor, draws: int,
                        generator: torch.Generator) -> dict[str, Tensor]:
@@ -58,10 +47,9 @@ def family_predictions(pf: ParticleFilter, box: BoxLogit, grasps: Tensor, draws:
     eps = torch.randn(draws, theta.shape[1], generator=generator, dtype=torch.float64)
     out = {"particles": pf.predict(grasps)}
     for support in ("latent", "prior_box"):
-        points = theta if support == "latent" else box.logit(theta)
-        mean, cov = weighted_moments(points, weights)
-        for covariance in ("diagonal", "full"):
-            z = _draws(mean, cov, covariance == "diagonal", eps)
+        fit = fit_gaussian(theta if support == "latent" else box.logit(theta), weights)
+        for covariance, scale in (("diagonal", fit.cov.diagonal().sqrt()), ("full", fit.chol)):
+            z = gaussian.draws(fit.mean, scale, eps)
             if support == "prior_box":
                 z = box.latent(z)
             out[f"{support}_{covariance}"] = pf.likelihood(z.to(theta.dtype), grasps).mean(0)
