@@ -63,8 +63,7 @@ class OnlineGNP:
         self._max, self._sum = encoder.pools_max, encoder.pools_sum
         self._state_dim = self._features * (self._max + self._sum) + self._sum
         self._latent_dim = encoder.latent_dim
-        d = encoder.latent_dim
-        self._below = np.tril_indices(d, -1) if encoder.full_covariance else None
+        self._below = np.tril_indices(encoder.latent_dim, -1) if encoder.full_covariance else None
         self._decoder_grasp = (_array(decoder.grasp_layer.weight.T), _array(decoder.grasp_layer.bias))
         self._decoder_latent = _array(decoder.latent_layer.weight)
         self._decoder_rest = _linear_layers(decoder.rest)

@@ -56,6 +56,7 @@ def evaluate_gnp(model: GNP, batches: Iterable[Batch], contexts: Sequence[int] =
     smallest = None
     for batch in batches:
         ctx, tgt = model.embed_batch(batch)
+        support = model.support(batch["object_cloud"])
         n = ctx.shape[1]
         smallest = n if smallest is None else min(smallest, n)
         for k in contexts:
@@ -64,7 +65,7 @@ def evaluate_gnp(model: GNP, batches: Iterable[Batch], contexts: Sequence[int] =
             mu, scale = model.posterior(ctx[:, :k], batch["context_labels"][:, :k])
             eps = torch.randn(*mu.shape[:-1], samples, mu.shape[-1], generator=g)
             z = gaussian.draws(mu, scale, eps)
-            if (support := model.support(batch["object_cloud"])) is not None:
+            if support is not None:
                 z = support.latent(z)
             probs[k].append(model.logits(tgt, z).sigmoid().mean(-2))
             sigmas[k].append(gaussian.marginal_std(mu, scale).mean(-1))
