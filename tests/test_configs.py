@@ -13,8 +13,9 @@ from pathlib import Path
 
 import pytest
 import yaml
+from pydantic import ValidationError
 
-from gnp.config import ConfigError, _resolve, load_config
+from gnp.config import Config, ConfigError, _resolve, load_config
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 BASE = CONFIGS / "base"
@@ -227,3 +228,21 @@ def test_extends_errors_name_the_file(tmp_path):
     (tmp_path / "bad2.yaml").write_text("extends: [a.yaml, 3]\nname: x\n")
     with pytest.raises(ConfigError, match=r"bad2\.yaml: extends: expected a file name or a list"):
         load_config(tmp_path / "bad2.yaml")
+
+
+def test_a_richer_q_is_refused_where_it_cannot_run():
+    """A full-covariance q or a q on the prior box cannot be refined, and the prior box needs the
+    posterior objective: the config says so before any work starts."""
+    base = load_config(CONFIGS / "ablations" / "boxes" / "boxes_cpu_distil_box.yaml").model_dump(mode="json")
+    refined = {**base, "evaluation": {**base["evaluation"], "gnp_refine_steps": 2}}
+    with pytest.raises(ValidationError, match="gnp_refine_steps: refining works on a diagonal q"):
+        Config.model_validate(refined)
+    latent_full = {**refined, "model": {**base["model"], "encoder_support": "latent"}}
+    with pytest.raises(ValidationError, match="gnp_refine_steps: refining works on a diagonal q"):
+        Config.model_validate(latent_full)
+    diagonal_box = {**refined, "model": {**base["model"], "encoder_covariance": "diagonal"}}
+    with pytest.raises(ValidationError, match="refining works on a q in the latent"):
+        Config.model_validate(diagonal_box)
+    elbo = {**base, "train": {**base["train"], "objective": "elbo", "distil_weight": 0.0}}
+    with pytest.raises(ValidationError, match="encoder_support: 'prior_box' is trained by the posterior"):
+        Config.model_validate(elbo)
