@@ -258,7 +258,8 @@ UNHASHED_DEFAULTS: dict[str, dict[str, object]] = {
     "train": {"synthetic_fraction": 0.0, "from_observation": "no", "kl_ramp": None,
               "rotation": "none", "objective": "elbo", "histories_per_epoch": 16384,
               "history_batch_size": 64, "history_grasps": 25, "distil_weight": 0.0,
-              "distil_particles": 1000, "distil_histories": 4, "checkpoint": "best",
+              "distil_particles": 1000, "distil_histories": 4, "distil_ig_fraction": 0.0,
+              "checkpoint": "best",
               "lr_schedule": "constant"},
     "evaluation": {"gnp_samples": 32, "gnp_refine_steps": 0, "gnp_importance_samples": 0,
                    "gnp_information_gain": "encoder", "front_importance_samples": []}}

@@ -125,8 +125,12 @@ class TrainConfig(_Strict):
     distil_particles: int = Field(default=1000, ge=1)
     """IBIS particles of the distilled filter's targets."""
     distil_histories: int = Field(default=4, ge=1)
-    """Random orderings of each training object's labelled grasps (`history_grasps` of them)
-    that the distilled filter's targets follow."""
+    """Histories of each training object's labelled grasps (`history_grasps` of them) that the
+    distilled filter's targets follow: random orderings, but for `distil_ig_fraction`."""
+    distil_ig_fraction: float = Field(default=0.0, ge=0, le=1)
+    """The fraction of those histories (rounded) whose grasps the filter picks by information
+    gain, one by one among the object's grasps not yet taken, as the GNP's information gain
+    picks them at test time (`gnp.training.distil`); 0 = random orderings only."""
     kl_warmup_steps: int = Field(default=0, ge=0)
     """Linear ramp of the KL weight from 0 over this many steps; 0 = off."""
     kl_ramp: KLRamp | None = None
@@ -200,7 +204,8 @@ GNP_ONLY_TRAIN_FIELDS = frozenset({"kl_weight", "kl_warmup_steps", "partial_cont
                                    "synthetic_fraction", "from_observation", "kl_ramp",
                                    "rotation", "objective", "histories_per_epoch",
                                    "history_batch_size", "history_grasps", "distil_weight",
-                                   "distil_particles", "distil_histories", "checkpoint",
+                                   "distil_particles", "distil_histories", "distil_ig_fraction",
+                                   "checkpoint",
                                    "lr_schedule"})
 """TrainConfig fields of the GNP's loss and checkpoint alone: the observation model is trained without them."""
 

@@ -7,7 +7,8 @@ import torch
 from torch import Tensor, nn
 from torch.nn.functional import softplus
 
-from gnp.inference.belief import observe
+from gnp.inference.belief import logit_moments, observe
+from gnp.models.components.support import BoxLogit
 
 LOW, HIGH = (-1.0, -1.0), (1.0, 1.0)
 
@@ -114,6 +115,10 @@ class ToyGNP(nn.Module):
             logits = self.logits(x, z[None])[0]
             grads = [torch.autograd.grad(f, z, retain_graph=True)[0] for f in logits]
         return logits.detach(), torch.stack(grads)
+
+    def logit_moments(self, x: Tensor, mu: Tensor, scale: Tensor, support: BoxLogit | None
+                      ) -> tuple[Tensor, Tensor]:
+        return logit_moments(self, x, mu, scale, support)
 
     def posterior(self, x: Tensor, labels: Tensor) -> tuple[Tensor, Tensor]:
         """q(z | D) of a whole set `x [..., n, Dx]` in one pass (what the belief must match)."""

@@ -11,9 +11,11 @@ import torch
 from inference_toys import HIGH, LOW, Grid, Logistic, ToyGNP, train
 
 from gnp.inference import AmortizedBelief, DegenerateWeightsWarning, ParticleFilter
+from gnp.inference.belief import logit_moments
 from gnp.inference.importance import effective_sample_size, importance_sample, log_prior
 from gnp.inference.moves import IndependentMH, RandomWalkMH, fit_gaussian
 from gnp.inference.resampling import ess, normalise, support, systematic
+from gnp.models.components.support import BoxLogit
 
 TASK = Logistic(a=4.0, b=0.5)
 X_SCALE = 2.0
@@ -426,6 +428,11 @@ def test_online_gnp_computes_what_the_torch_modules_compute(pool: str, covarianc
     logit, grad = model.linearised_logits(x, mu)
     torch.testing.assert_close(logit, logit_t)
     torch.testing.assert_close(grad, grad_t)
+    d = mu.shape[0]
+    for box in (None, BoxLogit(torch.linspace(-2.0, -1.0, d - 1), torch.linspace(1.0, 3.0, d - 1))):
+        moments = model.logit_moments(x, mu, sigma, box)
+        for got, want in zip(moments, logit_moments(gnp, x, mu, sigma, box)):
+            torch.testing.assert_close(got, want)
     double = GNPModel(copy.deepcopy(gnp).double())
     assert double.online is None
     _, mu64, _ = double.observe(None, x.double(), y.double())

@@ -606,3 +606,44 @@ def test_posterior_fit_is_zero_error_and_unit_spread_against_q_itself() -> None:
     wide = 2 * sigma[..., :d]
     off = posterior_fit(gnp, FilterTargets(grasps, labels, mu[..., :d] + wide, wide**2), (5, 25))
     assert off == pytest.approx({"fit_z2_t5": 1, "fit_sd_ratio_t5": 0.5})
+
+
+def test_distilled_filter_histories_picked_by_information_gain_are_the_filters_own_choices(
+        dataset: tuple[Path, str]) -> None:
+    """`train.distil_ig_fraction`: the last histories of each object are the grasps the filter
+    picks one by one by BALD among those not yet taken (all distinct), with their own labels
+    and embeddings; the random orderings before them are those of a random-only run."""
+    from gnp.acquisition import bald
+    from gnp.data.dataset import GraspDataset
+    from gnp.data.prior import prior_box
+    from gnp.inference.models import ObservationLikelihood
+    from gnp.inference.particle_filter import ParticleFilter
+    from gnp.models.gnp import GNP, ObservationModel
+    from gnp.training.distil import filter_targets
+
+    torch.manual_seed(0)
+    config = ModelConfig(**SMALL_MODEL)
+    gnp, observation = GNP(config).eval(), ObservationModel(config).eval()
+    objects = GraspDataset(dataset[0], "train", ("train",), ("boxes",))
+    args = (gnp, observation, objects, None, 5, 2, 32, 7)
+    picked = filter_targets(*args, workers=1, ig_fraction=0.5)
+    random = filter_targets(*args, workers=1)
+    assert len(picked) == 2 * len(objects)
+    torch.testing.assert_close(picked.mean[0::2], random.mean[0::2])  # history 0 of each object
+    item = objects[0]
+    likelihood = ObservationLikelihood(observation)
+    h = likelihood.features(item["object_cloud"], item["grasps"], item["local"])
+    seed = int(np.random.SeedSequence([7, 0]).generate_state(2)[1])
+    pf = ParticleFilter(likelihood, *prior_box(item["object_cloud"]), 32, "ibis", seed=seed)
+    left, chosen = list(range(h.shape[0])), []
+    for t in range(5):
+        gain = bald.score(pf, h[left])
+        i = left.pop(int(gain.argmax()))
+        chosen.append(i)
+        pf.update(h[i : i + 1], item["labels"][i : i + 1])
+        torch.testing.assert_close(picked.mean[1, t], pf.mean().float())
+    assert len(set(chosen)) == 5
+    assert torch.equal(picked.labels[1], item["labels"][chosen])
+    with torch.no_grad():
+        emb = gnp.embed(item["object_cloud"][None], item["grasps"][None], item["local"][None])[0]
+    torch.testing.assert_close(picked.grasps[1], emb[chosen])

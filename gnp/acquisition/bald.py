@@ -46,7 +46,9 @@ def _standard_normal_quadrature(nodes: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _float32(t: Tensor) -> np.ndarray:
-    return t.detach().cpu().numpy().astype(np.float32, copy=False)
+    if not (t.is_cpu and not t.requires_grad):
+        t = t.detach().cpu()
+    return t.numpy().astype(np.float32, copy=False)
 
 
 def logit_gaussian_mutual_information(mean: Tensor, var: Tensor, nodes: int = HERMITE_NODES) -> Tensor:

@@ -43,26 +43,27 @@ def posterior_entropies(belief: AmortizedBelief, candidates: Tensor) -> Tensor:
     return gaussian.entropy(*model.head(pooled))
 
 
-@torch.inference_mode()
 def score(
     belief: AmortizedBelief, candidates: Tensor, n_samples: int = 32, prediction: str | None = None
 ) -> Tensor:
     """Information gain `[M]` (float64, nats) of each candidate `[M, Dx]`; p(y | a, D) as the
     belief predicts unless `prediction` says how ("mc" with `n_samples` draws of z, or "mean").
     The weighted, unscented and linearised estimators take p from their own draws or their
-    Gaussian logit: `prediction` and `n_samples` do not apply."""
+    Gaussian logit: `prediction` and `n_samples` do not apply. The linearised one runs outside
+    torch's inference mode, whose entry costs more than its NumPy pass (`gnp.inference.online`)."""
     if not isinstance(belief, AmortizedBelief):
         raise TypeError(f"info_gain needs an AmortizedBelief, got {type(belief).__name__}")
     belief.validate(candidates, "candidate pool")
     if belief.information_gain == "linearised":
         return logit_gaussian_mutual_information(*belief.linearised(candidates))
-    if belief.information_gain in ("weighted", "unscented"):
-        if belief.information_gain == "weighted":
-            z, w = belief.weighted_draws()
-        else:
-            z = belief.sigma_points()
-            w = torch.full((z.shape[0],), 1.0 / z.shape[0], dtype=torch.float64)
-        return mutual_information(belief.probabilities(z, candidates), w)
-    h = posterior_entropies(belief, candidates)
-    p = belief.predict(candidates, method=prediction, n_samples=n_samples).to(torch.float64)
-    return belief.entropy() - torch.lerp(h[0], h[1], p)
+    with torch.inference_mode():
+        if belief.information_gain in ("weighted", "unscented"):
+            if belief.information_gain == "weighted":
+                z, w = belief.weighted_draws()
+            else:
+                z = belief.sigma_points()
+                w = torch.full((z.shape[0],), 1.0 / z.shape[0], dtype=torch.float64)
+            return mutual_information(belief.probabilities(z, candidates), w)
+        h = posterior_entropies(belief, candidates)
+        p = belief.predict(candidates, method=prediction, n_samples=n_samples).to(torch.float64)
+        return belief.entropy() - torch.lerp(h[0], h[1], p)

@@ -179,15 +179,9 @@ class AmortizedBelief(Belief):
 
     def linearised(self, grasps: Tensor) -> tuple[Tensor, Tensor]:
         """The decoder's logit `[n]` of each grasp `[n, Dx]` at q's mean (z of it, on the prior
-        box) and its variance `[n]` under q with the logit linearised there: gᵀΣg for g its
-        gradient in q's coordinates (the chain rule through the box map, on the prior box)."""
-        if self.support is None:
-            logit, grad = self.model.linearised_logits(grasps, self._mu)
-        else:
-            z, jacobian = self.support.point(self._mu)
-            logit, grad = self.model.linearised_logits(grasps, z)
-            grad = grad * jacobian
-        return logit, gaussian.variance_along(self._mu, self._scale, grad)
+        box) and its variance `[n]` under q with the logit linearised there
+        (`AmortizedModel.logit_moments`)."""
+        return self.model.logit_moments(grasps, self._mu, self._scale, self.support)
 
     def validate(self, grasps: Tensor, what: str = "grasps") -> int:
         """Number of grasps in `[n, Dx]` embeddings; ValueError on an empty or misshapen tensor."""

@@ -8,10 +8,15 @@ embeddings for the GNP, precomputed decoder features for the particle filter's o
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import torch
 from torch import Tensor
+
+from gnp.models.components import gaussian
+
+if TYPE_CHECKING:
+    from gnp.models.components.support import BoxLogit
 
 
 class AmortizedModel(Protocol):
@@ -56,7 +61,28 @@ class AmortizedModel(Protocol):
 
     def linearised_logits(self, x: Tensor, z: Tensor) -> tuple[Tensor, Tensor]:
         """`x [n, Dx]`, one latent `z [d]` -> the logits `[n]` there and their gradients in z
-        `[n, d]` (information gain "linearised")."""
+        `[n, d]`."""
+
+    def logit_moments(self, x: Tensor, mu: Tensor, scale: Tensor, support: BoxLogit | None
+                      ) -> tuple[Tensor, Tensor]:
+        """The logit of each grasp `x [n, Dx]` linearised at the mean of q `(mu, scale)` and its
+        variance under q `([n], [n])` (information gain "linearised"); what
+        `gnp.inference.belief.logit_moments` composes from `linearised_logits`."""
+
+
+def logit_moments(model: AmortizedModel, x: Tensor, mu: Tensor, scale: Tensor,
+                  support: BoxLogit | None) -> tuple[Tensor, Tensor]:
+    """`AmortizedModel.logit_moments` from `linearised_logits`: the logit at q's mean (z of it
+    on the prior box `support`) and gᵀΣg for g its gradient in q's coordinates (the chain rule
+    through the box map on the prior box)."""
+    with torch.inference_mode():
+        if support is None:
+            logit, grad = model.linearised_logits(x, mu)
+        else:
+            z, jacobian = support.point(mu)
+            logit, grad = model.linearised_logits(x, z)
+            grad = grad * jacobian
+        return logit, gaussian.variance_along(mu, scale, grad)
 
 
 def observe(model: AmortizedModel, pooled: Tensor | None, x: Tensor, labels: Tensor

@@ -8,11 +8,13 @@ score any number of particles through the split first layer).
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import Tensor
 
-from gnp.inference.belief import observe
+from gnp.inference.belief import logit_moments, observe
 from gnp.inference.online import OnlineGNP
+from gnp.models.components.support import BoxLogit
 from gnp.models.gnp import GNP, ObservationModel
 
 
@@ -21,8 +23,8 @@ class GNPModel:
     stages, and its `logits`.
 
     A model on the CPU in float32 also answers a belief's update (`observe`) and the linearised
-    information gain (`linearised_logits`) of float32 inputs with `OnlineGNP`, a NumPy snapshot
-    of its weights taken here: build the view after training, not before.
+    information gain (`linearised_logits`, `logit_moments`) of float32 inputs with `OnlineGNP`,
+    a NumPy snapshot of its weights taken here: build the view after training, not before.
     """
 
     def __init__(self, gnp: GNP):
@@ -73,6 +75,18 @@ class GNPModel:
             return self.gnp.linearised_logits(x, z)
         logit, grad = self.online.linearised_logits(x.numpy(), z.numpy())
         return torch.from_numpy(logit), torch.from_numpy(grad)
+
+    def logit_moments(self, x: Tensor, mu: Tensor, scale: Tensor, support: BoxLogit | None
+                      ) -> tuple[Tensor, Tensor]:
+        if not (self._online(x) and self._online(mu) and self._online(scale)
+                and (support is None or (support.low.dim() == 1 and support.low.is_cpu))):
+            return logit_moments(self, x, mu, scale, support)
+        box = None
+        if support is not None:
+            low = support.low.numpy().astype(np.float32, copy=False)
+            box = low, support.high.numpy().astype(np.float32, copy=False) - low
+        logit, var = self.online.logit_moments(x.numpy(), mu.numpy(), scale.numpy(), box)
+        return torch.from_numpy(logit), torch.from_numpy(var)
 
 
 class ObservationLikelihood:

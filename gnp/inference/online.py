@@ -62,8 +62,11 @@ class OnlineGNP:
         self._features = encoder.feature_dim
         self._max, self._sum = encoder.pools_max, encoder.pools_sum
         self._state_dim = self._features * (self._max + self._sum) + self._sum
-        self._latent_dim = encoder.latent_dim
-        self._below = np.tril_indices(encoder.latent_dim, -1) if encoder.full_covariance else None
+        self._latent_dim = d = encoder.latent_dim
+        self._full = encoder.full_covariance
+        # where L's diagonal and the entries below it (row by row) sit in L.ravel()
+        self._diagonal = np.arange(d) * (d + 1)
+        self._below = np.ravel_multi_index(np.tril_indices(d, -1), (d, d))
         self._decoder_grasp = (_array(decoder.grasp_layer.weight.T), _array(decoder.grasp_layer.bias))
         self._decoder_latent = _array(decoder.latent_layer.weight)
         self._decoder_rest = _linear_layers(decoder.rest)
@@ -114,11 +117,12 @@ class OnlineGNP:
         out = _run(self._head_rest, x @ weight_t + bias)
         d = self._latent_dim
         sigma = SIGMA_MIN + np.logaddexp(0.0, out[d:2 * d])
-        if self._below is None:
+        if not self._full:
             return out[:d], sigma
-        scale = np.diag(sigma)
+        scale = np.zeros(d * d, dtype=np.float32)
+        scale[self._diagonal] = sigma
         scale[self._below] = out[2 * d:]
-        return out[:d], scale
+        return out[:d], scale.reshape(d, d)
 
     def linearised_logits(self, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """`Decoder.linearised` of grasp embeddings `x [n, Eg]` at one latent `z [d]`: the
@@ -134,3 +138,24 @@ class OnlineGNP:
         for (w_t, _), a in zip(reversed(hidden), reversed(pre[:-1])):
             grad = (grad @ w_t.T) * (a > 0)
         return logit, grad @ latent
+
+    def logit_moments(self, x: np.ndarray, u: np.ndarray, scale: np.ndarray,
+                      box: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """`gnp.inference.belief.logit_moments` in one NumPy pass: the logits `[n]` of grasp
+        embeddings `x [n, Eg]` linearised at the mean `u [d]` of q (σ `[d]` or L `[d, d]`),
+        and their variances gᵀΣg `[n]` under q. With `box` = (low, width) `[b]` q lives in the
+        box's logit coordinates (`gnp.models.components.support`): the logits are at z(u) and
+        g is the gradient in u, the box map's derivative width·s(1 − s) on the first b dims."""
+        if box is None:
+            logit, grad = self.linearised_logits(x, u)
+        else:
+            low, width = box
+            b = low.shape[0]
+            s = 1.0 / (1.0 + np.exp(-u[:b]))
+            z = u.copy()
+            z[:b] = low + width * s
+            logit, grad = self.linearised_logits(x, z)
+            grad[:, :b] *= width * s * (1.0 - s)
+        if scale.ndim == 2:
+            return logit, np.square(grad @ scale).sum(1)
+        return logit, np.square(grad) @ np.square(scale)

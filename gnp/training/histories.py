@@ -71,7 +71,7 @@ class HistoriesDataModule(GraspDataModule):
         def compute() -> FilterTargets:
             return filter_targets(self.model, self.observation, self.train_set, self.stats,
                                   cfg.history_grasps, cfg.distil_histories, cfg.distil_particles,
-                                  self.seed)
+                                  self.seed, ig_fraction=cfg.distil_ig_fraction)
 
         return compute() if folder is None else cached_filter_targets(folder / TARGETS_FILE, compute)
 
