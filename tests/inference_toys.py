@@ -64,6 +64,8 @@ class ToyGNP(nn.Module):
 
     bounded = False
     """q lives on z itself (`AmortizedModel.bounded`)."""
+    online = None
+    """No NumPy arithmetic (`AmortizedModel.online`): beliefs run the torch stages."""
 
     def __init__(self, dx: int = 2, d: int = 2, width: int = 64):
         super().__init__()

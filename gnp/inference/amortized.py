@@ -3,15 +3,22 @@
 The encoder's pooled state of two disjoint sets merges exactly (a max, or a sum and a count), so
 the belief keeps the pooled state of its history: an update encodes only the new grasps, and the
 posterior is still exactly head(pool(all grasps)).
+
+A one-pass belief on a model with NumPy arithmetic (`GNPModel.online`, a float32 model on the
+CPU) keeps that state and q in NumPy arrays, and its update and linearised information gain
+never leave NumPy: at these sizes the tensor-array conversions around each call cost a third of
+the arithmetic (docs/design.md §6, "online cost"). The tensors are made when asked for.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import Tensor
 
 from gnp.inference.belief import AmortizedModel, Belief, check_grasps, check_labels
 from gnp.inference.importance import effective_sample_size, importance_sample
+from gnp.inference.online import OnlineGNP
 from gnp.inference.refine import refine
 from gnp.models.components import gaussian
 from gnp.models.components.support import BoxLogit
@@ -81,6 +88,11 @@ class AmortizedBelief(Belief):
         self.prior_box = prior_box
         self.support = BoxLogit(*prior_box) if model.bounded else None
         self.model = model
+        self._online: OnlineGNP | None = None if refine_steps or importance_samples else model.online
+        self._box = None
+        if self._online is not None and self.support is not None:
+            low = np.asarray(self.support.low.detach().cpu(), dtype=np.float32)
+            self._box = low, np.asarray(self.support.high.detach().cpu(), dtype=np.float32) - low
         self.n_samples = n_samples
         self.method = method
         self.seed = seed
@@ -89,7 +101,8 @@ class AmortizedBelief(Belief):
 
     def reset(self) -> None:
         self.generator.manual_seed(self.seed)
-        self.pooled: Tensor | None = None
+        self._pooled: Tensor | None = None
+        self._arrays: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.n_observed = 0
         self._dx: int | None = None
         self._history: list[tuple[Tensor, Tensor]] = []
@@ -97,12 +110,23 @@ class AmortizedBelief(Belief):
         self._draws: Tensor | None = None
         self._weights: Tensor | None = None
 
+    @property
+    def pooled(self) -> Tensor | None:
+        """The encoder's pooled state `[S]` of the history (None before any grasp)."""
+        if self._arrays is not None:
+            return torch.from_numpy(self._arrays[0])
+        return self._pooled
+
     def update(self, grasps: Tensor, labels: Tensor) -> None:
         n = self.validate(grasps)
         labels = check_labels(labels, n, grasps.dtype)
-        self.pooled, self._mu, self._scale = self.model.observe(self.pooled, grasps, labels)
         self.n_observed += n
         self._dx = grasps.shape[1]
+        if self._online is not None:
+            state = None if self._arrays is None else self._arrays[0]
+            self._arrays = self._online.observe(state, _float32(grasps), _float32(labels))
+            return
+        self._pooled, self._mu, self._scale = self.model.observe(self._pooled, grasps, labels)
         if not (self.refine_steps or self.importance_samples):
             return
         self._history.append((grasps.detach(), labels.detach()))
@@ -119,12 +143,14 @@ class AmortizedBelief(Belief):
     def posterior(self) -> tuple[Tensor, Tensor]:
         """`(mu, scale)` of q(z | D) for the whole history (the prior when it is empty): `mu [d]`
         and σ `[d]` or L `[d, d]` (`gnp.models.components.gaussian`)."""
+        if self._arrays is not None:
+            return torch.from_numpy(self._arrays[1]), torch.from_numpy(self._arrays[2])
         return self._mu, self._scale
 
     def mean(self) -> Tensor:
         if self._draws is not None:
             return (self._weights @ self._draws.double()).to(self._draws.dtype)
-        return self._latent(self._mu)
+        return self._latent(self.posterior()[0])
 
     def _latent(self, u: Tensor) -> Tensor:
         """z of q's coordinates (themselves, unless q lives on the prior box)."""
@@ -134,8 +160,9 @@ class AmortizedBelief(Belief):
         if self._draws is not None:
             idx = torch.multinomial(self._weights, n, replacement=True, generator=self.generator)
             return self._draws[idx]
-        eps = torch.randn(n, self._mu.shape[-1], generator=self.generator, dtype=self._mu.dtype)
-        return self._latent(gaussian.draws(self._mu, self._scale, eps))
+        mu, scale = self.posterior()
+        eps = torch.randn(n, mu.shape[-1], generator=self.generator, dtype=mu.dtype)
+        return self._latent(gaussian.draws(mu, scale, eps))
 
     def weighted_draws(self) -> tuple[Tensor, Tensor]:
         """The importance-weighted draws `[K, d]` and their weights `[K]` (float64); before any
@@ -147,7 +174,7 @@ class AmortizedBelief(Belief):
 
     def entropy(self) -> float:
         """Entropy of q (the encoder's Gaussian, refined if asked), also with importance weights."""
-        return float(gaussian.entropy(self._mu, self._scale))
+        return float(gaussian.entropy(*self.posterior()))
 
     def ess(self) -> float | None:
         """Effective sample size of the importance weights; None without them (or grasps)."""
@@ -175,13 +202,17 @@ class AmortizedBelief(Belief):
     def sigma_points(self) -> Tensor:
         """q's 2d sigma points `[2d, d]` (`gaussian.sigma_points`): with equal weights their
         mean and covariance are q's exactly."""
-        return self._latent(gaussian.sigma_points(self._mu, self._scale))
+        return self._latent(gaussian.sigma_points(*self.posterior()))
 
     def linearised(self, grasps: Tensor) -> tuple[Tensor, Tensor]:
         """The decoder's logit `[n]` of each grasp `[n, Dx]` at q's mean (z of it, on the prior
         box) and its variance `[n]` under q with the logit linearised there
         (`AmortizedModel.logit_moments`)."""
-        return self.model.logit_moments(grasps, self._mu, self._scale, self.support)
+        if self._arrays is None:
+            return self.model.logit_moments(grasps, *self.posterior(), self.support)
+        _, mu, scale = self._arrays
+        logit, var = self._online.logit_moments(_float32(grasps), mu, scale, self._box)
+        return torch.from_numpy(logit), torch.from_numpy(var)
 
     def validate(self, grasps: Tensor, what: str = "grasps") -> int:
         """Number of grasps in `[n, Dx]` embeddings; ValueError on an empty or misshapen tensor."""
@@ -191,3 +222,10 @@ class AmortizedBelief(Belief):
         if self._dx is not None and grasps.shape[1] != self._dx:
             raise ValueError(f"{what} have {grasps.shape[1]} features, the history {self._dx}")
         return n
+
+
+def _float32(t: Tensor) -> np.ndarray:
+    """`t` as a float32 array (no copy for a float32 CPU tensor without gradient)."""
+    if not (t.is_cpu and not t.requires_grad and t.dtype == torch.float32):
+        t = t.detach().cpu().float()
+    return t.numpy()

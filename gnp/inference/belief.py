@@ -16,6 +16,7 @@ from torch import Tensor
 from gnp.models.components import gaussian
 
 if TYPE_CHECKING:
+    from gnp.inference.online import OnlineGNP
     from gnp.models.components.support import BoxLogit
 
 
@@ -24,10 +25,12 @@ class AmortizedModel(Protocol):
 
     `x [..., n, Dx]` are per-grasp embeddings, computed once per grasp and independent of z.
     `bounded`: q lives in the logit coordinates of each object's prior box, not on z
-    (`gnp.models.components.support`).
+    (`gnp.models.components.support`). `online`: the model's encoder and decoder arithmetic
+    in NumPy (`gnp.inference.online.OnlineGNP`), which a one-pass belief then runs on, or None.
     """
 
     bounded: bool
+    online: OnlineGNP | None
 
     def point_features(self, x: Tensor, labels: Tensor) -> Tensor:
         """`x [..., n, Dx]`, `labels [..., n]` -> per-grasp encoder features `[..., n, F]`."""
