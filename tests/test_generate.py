@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import logging
 import os
 import shutil
 import signal
@@ -41,6 +43,13 @@ TINY = {
     "grasps": {"train_per_object": 4, "val_per_object": 2, "eval_per_object": 3, "pool_per_object": 3},
     "features": {"global_points": 16, "local_points": 8},
 }
+
+
+SMALL = dict(TINY, name="small", objects_per_chunk=1, families=[
+    {"name": "boxes", "train_geometries": 1, "test_geometries": 0, "dynamics_per_geometry": 1},
+    {"name": "shapenet_style", "train_geometries": 1, "test_geometries": 1, "dynamics_per_geometry": 1,
+     "shapes": ["cylinder", "box_union"]}])
+"""Three objects in three chunks: boxes and trimesh shapes (point sampling), for digest tests."""
 
 
 def tiny() -> Config:
@@ -102,6 +111,104 @@ def test_corrupt_chunk_is_rebuilt(tmp_path):
     assert store.read_done(tmp_path, 0) is None
     assert gen.run_chunk(cfg, tmp_path, 0, chunk)["reused"] is False
     assert (store.chunk_dir(tmp_path, 0) / store.GRASPS).read_bytes() == before
+
+
+def test_chunk_digests_are_recorded_and_a_changed_chunk_is_reported(tmp_path, monkeypatch, caplog):
+    """done.json and the manifest record each chunk's content digest (the same, computed before
+    writing and from the files read back); a resume that rebuilds a chunk into other content, or
+    meets a chunk that differs from the manifest, warns naming the chunk and what differs, and the
+    new manifest lists it."""
+    from gnp.data import chunks as chunk_module
+
+    cfg = Config.model_validate(SMALL)
+    plan = gen.plan(cfg)
+    summaries = [gen.run_chunk(cfg, tmp_path, i, c) for i, c in enumerate(plan)]
+    manifest = gen.finish(cfg, tmp_path, summaries, 1.0)
+    assert len(plan) == 3 and manifest["chunks_changed"] == {}
+    assert manifest["chunk_digests"] == [store.read_done(tmp_path, i)["digest"] for i in range(3)]
+    assert manifest["digest"] == store.combined_digest(manifest["chunk_digests"])
+    # the digest is of the content, not of the parquet writer's encoding
+    chunk = store.chunk_dir(tmp_path, 0)
+    pd.read_parquet(chunk / store.GRASPS).to_parquet(chunk / "other.parquet", compression="gzip",
+                                                        row_group_size=2, index=False)
+    assert store.sha256(chunk / "other.parquet") != store.sha256(chunk / store.GRASPS)
+    (chunk / "other.parquet").replace(chunk / store.GRASPS)
+    assert store.content_digest(*store.read_files(chunk)) == manifest["chunk_digests"][0]
+    (chunk / store.GRASPS).unlink()
+    assert gen.run_chunk(cfg, tmp_path, 0, plan[0]).get("changed") is None  # rebuilt: the same
+    assert "differs" not in caplog.text
+
+    real = chunk_module.label_chunk
+
+    def relabelled(cfg, chunk):  # another machine's labels for the same grasps
+        objects, rejected = real(cfg, chunk)
+        return [dataclasses.replace(o, labels=1 - o.labels) for o in objects], rejected
+
+    def resampled(cfg, chunk):  # another machine's point sampling
+        objects, rejected = real(cfg, chunk)
+        return [dataclasses.replace(o, cloud=o.cloud + 1e-6) for o in objects], rejected
+
+    caplog.set_level(logging.WARNING, logger="gnp.data.generate")
+    (tmp_path / store.GRASPS).write_bytes(b"damaged")
+    assert gen.finished(cfg, tmp_path) is None
+    assert "grasps.parquet: missing or not the file" in caplog.text
+    (store.chunk_dir(tmp_path, 1) / store.LOCAL_CLOUDS).unlink()
+    monkeypatch.setattr(chunk_module, "label_chunk", relabelled)
+    caplog.clear()
+    summary = gen.run_chunk(cfg, tmp_path, 1, plan[1])
+    assert summary["changed"] == "labels"
+    assert "chunk 00001 differs from what" in caplog.text and "manifest.json" in caplog.text
+    assert "in its labels" in caplog.text
+    # chunk 2 is swapped for one made elsewhere (intact, other geometry) and reused as it is
+    monkeypatch.setattr(chunk_module, "label_chunk", resampled)
+    shutil.rmtree(store.chunk_dir(tmp_path, 2))
+    (tmp_path / store.MANIFEST).rename(tmp_path / "manifest.saved")
+    gen.run_chunk(cfg, tmp_path, 2, plan[2])
+    (tmp_path / "manifest.saved").rename(tmp_path / store.MANIFEST)
+    caplog.clear()
+    summaries = [gen.run_chunk(cfg, tmp_path, i, c) for i, c in enumerate(plan)]
+    assert [s["reused"] for s in summaries] == [True, True, True]
+    # the flow hands finish the summary of the run that rebuilt chunk 1, which reported it
+    again = gen.finish(cfg, tmp_path, [summaries[0], summary, summaries[2]], 1.0)
+    assert again["chunks_changed"] == {"00001": "labels", "00002": "geometry"}
+    assert caplog.text.count("differs from what") == 1 and "chunk 00002" in caplog.text
+    assert again["chunk_digests"][0] == manifest["chunk_digests"][0]
+    assert again["digest"]["content"] != manifest["digest"]["content"]
+    # without a manifest, a rebuilt chunk is compared with its own earlier done.json
+    (tmp_path / store.MANIFEST).unlink()
+    (store.chunk_dir(tmp_path, 0) / store.OBJECT_CLOUDS).write_bytes(b"damaged")
+    caplog.clear()
+    assert gen.run_chunk(cfg, tmp_path, 0, plan[0])["changed"] == "geometry"
+    assert "chunk 00000" in caplog.text and "00000/done.json recorded" in caplog.text
+
+
+RELABEL = """
+import json, sys
+from pathlib import Path
+import torch
+from gnp.config import Config
+from gnp.data import generate as gen
+cfg, out = Config.model_validate(json.loads(sys.argv[1])), Path(sys.argv[2])
+torch.set_num_threads(int(sys.argv[3]))
+summaries = [gen.run_chunk(cfg, out, i, c) for i, c in enumerate(gen.plan(cfg))]
+gen.finish(cfg, out, summaries, wall_s=1.0)
+"""
+
+
+def test_thread_settings_do_not_change_the_digests(tmp_path):
+    """The same small dataset labelled in subprocesses with 1 and 2 BLAS/OpenMP and torch threads
+    has the same chunk digests (labels and geometry): the hash names one dataset on any machine."""
+    digests = []
+    for threads in (1, 2):
+        env = dict(os.environ, OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads),
+                   OPENBLAS_NUM_THREADS=str(threads))
+        out = tmp_path / f"threads{threads}"
+        subprocess.run([sys.executable, "-c", RELABEL, json.dumps(SMALL), str(out), str(threads)],
+                       env=env, check=True, capture_output=True, timeout=300)
+        digests.append(gen.read_manifest(out)["chunk_digests"])
+    differences = {i: store.digest_difference(a, b)
+                   for i, (a, b) in enumerate(zip(*digests, strict=True))}
+    assert not any(differences.values()), f"1 vs 2 threads, by chunk: {differences}"
 
 
 def test_bad_config_values_name_the_field(tmp_path):

@@ -5,12 +5,19 @@ Python, testable without Prefect. A dataset's identity is the hash of (config wi
 fields, generator version): the default output folder is named after it, so a rerun with the
 same config finds finished chunks and reuses them. The objects and the simulator are imported by
 the steps that use them, so that finding a finished dataset (`finished`) loads neither.
+
+Rerunning on a folder compares each chunk's content digest (`store.content_digest`) with the
+one recorded for it, the manifest's, else the chunk's own earlier done.json: a chunk whose
+content changed (relabelled on another machine, or mixed in from another folder) is logged as a
+warning naming it and whether its labels or geometry differ, and listed in the new manifest's
+`chunks_changed` (docs/design.md §9).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 import platform
 import tempfile
@@ -27,6 +34,8 @@ from gnp.data import store
 
 if TYPE_CHECKING:
     from gnp.data.objects import ObjectSpec
+
+log = logging.getLogger(__name__)
 
 GENERATOR_VERSION = "2"
 """Bump when a change to objects, simulation or features changes what a config produces."""
@@ -99,13 +108,42 @@ def plan(cfg: Config) -> list[tuple[ObjectSpec, ...]]:
     return make_chunks(object_specs(cfg), cfg.objects_per_chunk)
 
 
+def _manifest_digests(cfg: Config, root: Path) -> list[dict[str, str]]:
+    """The chunk digests the folder's manifest recorded for this dataset; [] if none."""
+    try:
+        manifest = read_manifest(root)
+    except (store.DatasetError, OSError, ValueError):
+        return []
+    return manifest.get("chunk_digests", []) if manifest.get("dataset_hash") == dataset_hash(cfg) else []
+
+
+def _recorded_digest(cfg: Config, root: Path, index: int) -> tuple[str, dict[str, str]] | None:
+    """Where a digest of chunk `index` of this dataset was recorded, and the digest: the
+    manifest's, else the chunk's own done.json (whose files may be damaged); None if neither."""
+    previous = _manifest_digests(cfg, root)
+    if index < len(previous):
+        return str(root / store.MANIFEST), previous[index]
+    done = store.done_record(root, index)
+    if done is not None and "digest" in done and done.get("dataset_hash") == dataset_hash(cfg):
+        return str(store.chunk_dir(root, index) / store.DONE), done["digest"]
+    return None
+
+
+def _warn_changed(root: Path, index: int, what: str, source: str) -> None:
+    log.warning(f"{root}: chunk {index:05d} differs from what {source} recorded for it, in its "
+                f"{what} (same dataset hash, other content; its files now hold the new content)")
+
+
 def run_chunk(cfg: Config, root: Path, index: int, chunk: tuple[ObjectSpec, ...]) -> dict:
-    """Label and write one chunk, unless it is already finished and intact; returns its summary."""
+    """Label and write one chunk, unless it is already finished and intact; returns its summary,
+    with `changed` ("labels", "geometry", "labels and geometry") if a rebuilt chunk's content
+    differs from what was recorded for it (`_recorded_digest`, a warning)."""
     from gnp.data.chunks import label_chunk
 
     done = store.read_done(root, index)
     if done is not None:
         return done["summary"] | {"reused": True}
+    recorded = _recorded_digest(cfg, root, index)
     start_wall, start_cpu = time.perf_counter(), time.process_time()
     objects, rejected = label_chunk(cfg, chunk)
     labels = int(sum(len(o.labels) for o in objects))
@@ -115,7 +153,11 @@ def run_chunk(cfg: Config, root: Path, index: int, chunk: tuple[ObjectSpec, ...]
         "rejected": rejected,
         "wall_s": time.perf_counter() - start_wall, "cpu_s": time.process_time() - start_cpu,
     }
-    store.write_chunk(root, index, objects, {"summary": summary, "dataset_hash": dataset_hash(cfg)})
+    digest = store.write_chunk(root, index, objects,
+                               {"summary": summary, "dataset_hash": dataset_hash(cfg)})
+    if recorded is not None and (what := store.digest_difference(recorded[1], digest)):
+        _warn_changed(root, index, what, recorded[0])
+        summary["changed"] = what
     return summary | {"reused": False}
 
 
@@ -142,9 +184,28 @@ def summarise(objects: pd.DataFrame, grasps: pd.DataFrame) -> dict:
     return out
 
 
+def _changed_chunks(cfg: Config, root: Path, summaries: list[dict],
+                    digests: list[dict[str, str]]) -> dict[str, str]:
+    """The chunks whose content differs from what the folder's manifest recorded for them (or,
+    without one, from what `run_chunk` found), by index: what differs. Warns of each difference
+    that `run_chunk` did not report."""
+    previous = _manifest_digests(cfg, root)
+    changed = {}
+    for index, (summary, digest) in enumerate(zip(summaries, digests, strict=True)):
+        what = (store.digest_difference(previous[index], digest) if index < len(previous)
+                else summary.get("changed"))
+        if what:
+            changed[f"{index:05d}"] = what
+            if what != summary.get("changed"):
+                _warn_changed(root, index, what, str(root / store.MANIFEST))
+    return changed
+
+
 def finish(cfg: Config, root: Path, summaries: list[dict], wall_s: float) -> dict:
-    """Consolidate the chunks, write the manifest last; returns it."""
-    checksums = store.consolidate(root, len(summaries))
+    """Consolidate the chunks, compare their content with the digests recorded for them
+    (`_changed_chunks`), write the manifest last; returns it."""
+    checksums, digests = store.consolidate(root, len(summaries))
+    changed = _changed_chunks(cfg, root, summaries, digests)
     objects = pd.read_parquet(root / store.OBJECTS)
     grasps = pd.read_parquet(root / store.GRASPS)
     computed = [s for s in summaries if not s["reused"]]
@@ -165,6 +226,9 @@ def finish(cfg: Config, root: Path, summaries: list[dict], wall_s: float) -> dic
         "labels_per_s": labels_computed / wall_s if computed and wall_s > 0 else None,
         "labels_per_cpu_s": labels_computed / cpu if cpu > 0 else None,
         "checksums": checksums,
+        "digest": store.combined_digest(digests),
+        "chunk_digests": digests,
+        "chunks_changed": changed,
         "versions": _versions(),
         "arrays": {"object_clouds": list(np.load(root / store.OBJECT_CLOUDS, mmap_mode="r").shape),
                    "local_clouds": list(np.load(root / store.LOCAL_CLOUDS, mmap_mode="r").shape)},
@@ -174,7 +238,9 @@ def finish(cfg: Config, root: Path, summaries: list[dict], wall_s: float) -> dic
 
 
 def finished(cfg: Config, root: Path) -> dict | None:
-    """The manifest of `root` if it holds this config's finished, intact dataset, else None."""
+    """The manifest of `root` if it holds this config's finished, intact dataset, else None: a
+    file that no longer matches its manifest's checksum is a warning, and the dataset is rebuilt
+    from its chunks, each compared with its recorded digest (`finish`)."""
     try:
         manifest = read_manifest(root)
     except store.DatasetError:
@@ -183,6 +249,8 @@ def finished(cfg: Config, root: Path) -> dict | None:
         return None
     for name, digest in manifest.get("checksums", {}).items():
         if not (root / name).is_file() or store.sha256(root / name) != digest:
+            log.warning(f"{root / name}: missing or not the file its {store.MANIFEST} recorded "
+                        "(checksum); the dataset is rebuilt from its chunks")
             return None
     return manifest
 
