@@ -122,8 +122,8 @@ def demo_table(cfg: Config, sweep_root: Path, models: FamilyModels,
     store = SweepStore(sweep_root)
     if (kept := store.read_table(DEMO_FILE)) is not None:
         return kept
-    gnp, _ = registry.load_pair(models, tracking_uri)
-    table = run_demo(cfg, gnp, n_pool=cfg.evaluation.demo_pool, seed=cfg.seed)
+    gnp, observation = registry.load_pair(models, tracking_uri)
+    table = run_demo(cfg, gnp, observation, n_pool=cfg.evaluation.demo_pool, seed=cfg.seed)
     store.write_table(DEMO_FILE, table)
     return table
 

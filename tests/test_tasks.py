@@ -301,6 +301,10 @@ def test_reference_ap_is_kept_in_the_sweep_folder(cfg: Config, dataset, sweep_ro
 def test_fig10_demo_simulates_once(cfg: Config, sweep_root: Path, models, uri: str) -> None:
     table = demo_table.fn(cfg, sweep_root, models, uri)
     assert list(table["block"]) == ["block 1", "block 2"]
+    counts = table.filter(like="success_").map(lambda v: int(str(v).split("/")[0]))
+    assert {"success_true_dynamics", "success_any_stable"} <= set(counts.columns)
+    # no pick succeeds in a trial whose candidates all slip: every count is under that ceiling
+    assert bool(counts.le(counts["success_any_stable"], axis=0).all().all())
     for key, value in belief_params(cfg.evaluation, None).items():  # the sweep's GNP belief
         assert list(table[key].astype(str)) == [value, value], key
     path = sweep_root / "fig10_demo.csv"
@@ -317,6 +321,7 @@ def test_fig10_demo_runs_the_configs_belief(cfg: Config, models, uri: str) -> No
                      trial_pool=3, seed=other.seed)
     spec = belief_params(other.evaluation, None)
     assert spec["gnp_samples"] == "7" and spec["gnp_information_gain"] == "linearised"
+    assert "success_true_dynamics" not in table and "success_any_stable" in table  # no observation model
     for key, value in spec.items():
         assert list(table[key].astype(str)) == [value, value], key
 

@@ -324,13 +324,16 @@ def _fraction(count: str) -> float:
 
 def fig10_demo(demo: pd.DataFrame, note: str | None = None) -> plt.Figure:
     """Fig. 10 in simulation: success over the test trials per block, before and after adaptation,
-    next to the paper's robot results."""
+    with the pick at the true dynamics (the ceiling, where the demo has it), next to the paper's
+    robot results."""
     adapted = next(c for c in demo.columns if c.startswith("success_at") and c.endswith("_gnp")
                    and c != "success_at0_gnp")
     n_adapt = adapted.removeprefix("success_at").removesuffix("_gnp")
     bars = (("success_at0_geometry", "@0 geometry only", None), ("success_at0_gnp", "@0 GNP", None),
-            (adapted, f"@{n_adapt} GNP (IG)", None), ("paper_at0", "paper robot @0", "//"),
-            ("paper_at10", "paper robot @10", "//"))
+            (adapted, f"@{n_adapt} GNP (IG)", None),
+            ("success_true_dynamics", "true dynamics (ceiling)", ".."),
+            ("paper_at0", "paper robot @0", "//"), ("paper_at10", "paper robot @10", "//"))
+    bars = tuple(b for b in bars if b[0] in demo.columns)  # sweeps before the ceiling have none
     fig, (ax,) = _axes(1, width=6.5)
     x = np.arange(len(demo))
     width = 0.8 / len(bars)

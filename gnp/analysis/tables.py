@@ -139,7 +139,8 @@ def demo_table(demo: pd.DataFrame) -> pd.DataFrame:
     """The Fig. 10 table with readable headers."""
     names = {"block": "block", "mass_g": "mass (g)", "dims_cm": "sides (cm)", "com_cm": "CoM (cm)",
              "stable_fraction_5N": "stable at 5 N", "success_at0_geometry": "@0 geometry only",
-             "success_at0_gnp": "@0 GNP", "paper_at0": "paper robot @0", "paper_at10": "paper robot @10"}
+             "success_at0_gnp": "@0 GNP", "paper_at0": "paper robot @0", "paper_at10": "paper robot @10",
+             "success_true_dynamics": "true dynamics (ceiling)", "success_any_stable": "any stable candidate"}
     return demo.rename(columns=lambda c: names.get(c, c.replace("success_at", "@").replace("_gnp", " GNP (IG)")))
 
 

@@ -7,6 +7,11 @@ grasp, what the paper's @0 column ran), for the GNP with no adaptation, and for 
 10 information-gain adaptation grasps (the paper's @10 column). The GNP belief is the one the
 config's `evaluation` section sets (`gnp.evaluation.beliefs`), its importance weights' prior N(0, I);
 each row names it (`describe`: gnp_samples, gnp_refine_steps, ...).
+
+Two ceilings tell a weak GNP from a hard block: with the observation model, the success of the
+grasp it picks at the block's true dynamics (`success_true_dynamics`, what a perfect posterior
+would pick, under the filter's model), and the trials in which any candidate holds
+(`success_any_stable`, what any chooser could reach).
 """
 
 from __future__ import annotations
@@ -19,10 +24,10 @@ import torch
 
 from gnp.acquisition import choose
 from gnp.config import Config, GraspConfig
-from gnp.data.features import dense_cloud, global_cloud, grasp_vectors, local_clouds
+from gnp.data.features import dense_cloud, dynamics_vector, global_cloud, grasp_vectors, local_clouds
 from gnp.evaluation.beliefs import describe, gnp_belief
 from gnp.inference.models import GNPModel
-from gnp.models.gnp import GNP
+from gnp.models.gnp import GNP, ObservationModel
 from gnp.objects import Dynamics, make_box
 from gnp.sim.grasps import sample_grasps
 from gnp.sim.labeller import Labeller
@@ -47,9 +52,10 @@ DEMO_FRICTION = 0.3
 """The blocks' friction is not reported. The top of the training range: at 0.2 two 5 N fingers hold at most 2 N, less than the 2.4 N a 236 g block weighs under 10 m/s², so nothing could succeed."""
 
 
-def run_demo(cfg: Config, gnp: GNP, n_adapt: int = 10, n_trials: int = 20, n_pool: int = 200,
-             trial_pool: int = 20, seed: int = 0) -> pd.DataFrame:
-    """One row per block: success counts @0 (geometry only), GNP @0 and GNP @n_adapt."""
+def run_demo(cfg: Config, gnp: GNP, observation: ObservationModel | None = None, n_adapt: int = 10,
+             n_trials: int = 20, n_pool: int = 200, trial_pool: int = 20, seed: int = 0) -> pd.DataFrame:
+    """One row per block: success counts @0 (geometry only), GNP @0 and GNP @n_adapt, the
+    trials with a stable candidate, and with `observation`, its pick at the true dynamics."""
     rows = []
     grasp_cfg = GraspConfig(force=(DEMO_FORCE, DEMO_FORCE))
     model = GNPModel(gnp)
@@ -64,8 +70,9 @@ def run_demo(cfg: Config, gnp: GNP, n_adapt: int = 10, n_trials: int = 20, n_poo
         cloud = torch.from_numpy(global_cloud(geometry, cfg.features, rng))
         vectors = grasp_vectors(grasps, cfg.features, cfg.grasps.force)
         local = local_clouds(dense_cloud(geometry, rng), grasps, cfg.features, rng)
+        inputs = cloud[None], torch.from_numpy(vectors)[None], torch.from_numpy(local)[None]
         with torch.no_grad():
-            x = gnp.embed(cloud[None], torch.from_numpy(vectors)[None], torch.from_numpy(local)[None])[0]
+            x = gnp.embed(*inputs)[0]
         adapt_idx, test_idx = np.arange(n_pool), np.arange(n_pool, 2 * n_pool)
         belief = gnp_belief(cfg.evaluation, model, seed, gnp.support(cloud))
         trials = [rng.choice(test_idx, trial_pool, replace=False) for _ in range(n_trials)]
@@ -85,12 +92,19 @@ def run_demo(cfg: Config, gnp: GNP, n_adapt: int = 10, n_trials: int = 20, n_poo
             i = int(pool[0]) if step == 0 else int(pool[choose("ig", belief, x[pool], trng)])
             unused.remove(i)
             belief.update(x[i : i + 1], torch.tensor([float(labels[i])]))
+        ceilings = {"success_any_stable": f"{int(sum(labels[t].any() for t in trials))}/{n_trials}"}
+        if observation is not None:
+            theta = torch.from_numpy(dynamics_vector(dynamics, cfg.features, cfg.dynamics))
+            with torch.no_grad():
+                h = observation.decoder.grasp_features(observation.embed(*inputs)[0])
+                p_true = observation.decoder.logits(h, theta[None])[0].numpy()
+            ceilings["success_true_dynamics"] = f"{success(lambda t: int(p_true[t].argmax()))}/{n_trials}"
         rows.append({
             "block": block.name, "mass_g": round(block.mass * 1000), "dims_cm": "/".join(map(str, block.sides_cm)),
             "com_cm": "/".join(map(str, block.com_cm)),
             "stable_fraction_5N": float(labels.mean()),
             "success_at0_geometry": f"{baseline}/{n_trials}", "success_at0_gnp": f"{at0}/{n_trials}",
-            f"success_at{n_adapt}_gnp": f"{success(model_choice)}/{n_trials}",
+            f"success_at{n_adapt}_gnp": f"{success(model_choice)}/{n_trials}", **ceilings,
             "paper_at0": block.paper_at0, "paper_at10": block.paper_at10, **describe(belief),
         })
     return pd.DataFrame(rows)
