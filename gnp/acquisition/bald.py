@@ -14,6 +14,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from gnp.inference.online import float32_array
 from gnp.inference.particle_filter import ParticleFilter
 
 
@@ -45,12 +46,6 @@ def _standard_normal_quadrature(nodes: int) -> tuple[np.ndarray, np.ndarray]:
     return (x * math.sqrt(2.0)).astype(np.float32), (w / math.sqrt(math.pi)).astype(np.float32)
 
 
-def _float32(t: Tensor) -> np.ndarray:
-    if not (t.is_cpu and not t.requires_grad):
-        t = t.detach().cpu()
-    return t.numpy().astype(np.float32, copy=False)
-
-
 def logit_gaussian_mutual_information(mean: Tensor, var: Tensor, nodes: int = HERMITE_NODES) -> Tensor:
     """I(y; f) (nats, float64) of y ~ Bernoulli(σ(f)) with a Gaussian logit f ~ N(mean, var),
     elementwise: H[E σ(f)] − E H[σ(f)], both expectations by Gauss-Hermite quadrature in one
@@ -59,7 +54,7 @@ def logit_gaussian_mutual_information(mean: Tensor, var: Tensor, nodes: int = HE
     NumPy (float32, `LOGIT_RANGE`), whose per-operation cost on so few numbers is a fraction of
     torch's."""
     x, w = _standard_normal_quadrature(nodes)
-    f = _float32(mean)[..., None] + np.sqrt(_float32(var))[..., None] * x
+    f = float32_array(mean)[..., None] + np.sqrt(float32_array(var))[..., None] * x
     np.minimum(np.maximum(f, -LOGIT_RANGE, out=f), LOGIT_RANGE, out=f)
     u = 1.0 + np.exp(f)
     p = 1.0 - 1.0 / u

@@ -18,7 +18,7 @@ from torch import Tensor
 
 from gnp.inference.belief import AmortizedModel, Belief, check_grasps, check_labels
 from gnp.inference.importance import effective_sample_size, importance_sample
-from gnp.inference.online import OnlineGNP
+from gnp.inference.online import OnlineGNP, float32_array
 from gnp.inference.refine import refine
 from gnp.models.components import gaussian
 from gnp.models.components.support import BoxLogit
@@ -89,10 +89,7 @@ class AmortizedBelief(Belief):
         self.support = BoxLogit(*prior_box) if model.bounded else None
         self.model = model
         self._online: OnlineGNP | None = None if refine_steps or importance_samples else model.online
-        self._box = None
-        if self._online is not None and self.support is not None:
-            low = np.asarray(self.support.low.detach().cpu(), dtype=np.float32)
-            self._box = low, np.asarray(self.support.high.detach().cpu(), dtype=np.float32) - low
+        self._box = None if self._online is None or self.support is None else self.support.arrays()
         self.n_samples = n_samples
         self.method = method
         self.seed = seed
@@ -124,7 +121,7 @@ class AmortizedBelief(Belief):
         self._dx = grasps.shape[1]
         if self._online is not None:
             state = None if self._arrays is None else self._arrays[0]
-            self._arrays = self._online.observe(state, _float32(grasps), _float32(labels))
+            self._arrays = self._online.observe(state, float32_array(grasps), float32_array(labels))
             return
         self._pooled, self._mu, self._scale = self.model.observe(self._pooled, grasps, labels)
         if not (self.refine_steps or self.importance_samples):
@@ -211,7 +208,7 @@ class AmortizedBelief(Belief):
         if self._arrays is None:
             return self.model.logit_moments(grasps, *self.posterior(), self.support)
         _, mu, scale = self._arrays
-        logit, var = self._online.logit_moments(_float32(grasps), mu, scale, self._box)
+        logit, var = self._online.logit_moments(float32_array(grasps), mu, scale, self._box)
         return torch.from_numpy(logit), torch.from_numpy(var)
 
     def validate(self, grasps: Tensor, what: str = "grasps") -> int:
@@ -223,9 +220,3 @@ class AmortizedBelief(Belief):
             raise ValueError(f"{what} have {grasps.shape[1]} features, the history {self._dx}")
         return n
 
-
-def _float32(t: Tensor) -> np.ndarray:
-    """`t` as a float32 array (no copy for a float32 CPU tensor without gradient)."""
-    if not (t.is_cpu and not t.requires_grad and t.dtype == torch.float32):
-        t = t.detach().cpu().float()
-    return t.numpy()

@@ -8,7 +8,6 @@ score any number of particles through the split first layer).
 
 from __future__ import annotations
 
-import numpy as np
 import torch
 from torch import Tensor
 
@@ -81,10 +80,7 @@ class GNPModel:
         if not (self._online(x) and self._online(mu) and self._online(scale)
                 and (support is None or (support.low.dim() == 1 and support.low.is_cpu))):
             return logit_moments(self, x, mu, scale, support)
-        box = None
-        if support is not None:
-            low = support.low.numpy().astype(np.float32, copy=False)
-            box = low, support.high.numpy().astype(np.float32, copy=False) - low
+        box = None if support is None else support.arrays()
         logit, var = self.online.logit_moments(x.numpy(), mu.numpy(), scale.numpy(), box)
         return torch.from_numpy(logit), torch.from_numpy(var)
 

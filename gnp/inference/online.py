@@ -22,8 +22,16 @@ from torch import Tensor, nn
 from gnp.models.components.decoder import Decoder
 from gnp.models.components.encoder import SIGMA_MIN, Encoder
 from gnp.models.components.pointnet import mlp_plan
+from gnp.models.components.support import point_arrays
 
 Layer = tuple[np.ndarray, np.ndarray]
+
+
+def float32_array(t: Tensor) -> np.ndarray:
+    """`t` as a float32 array (no copy for a float32 CPU tensor without gradient)."""
+    if not (t.is_cpu and not t.requires_grad):
+        t = t.detach().cpu()
+    return t.numpy().astype(np.float32, copy=False)
 
 
 def _array(t: Tensor) -> np.ndarray:
@@ -149,13 +157,9 @@ class OnlineGNP:
         if box is None:
             logit, grad = self.linearised_logits(x, u)
         else:
-            low, width = box
-            b = low.shape[0]
-            s = 1.0 / (1.0 + np.exp(-u[:b]))
-            z = u.copy()
-            z[:b] = low + width * s
+            z, jacobian = point_arrays(u, *box)
             logit, grad = self.linearised_logits(x, z)
-            grad[:, :b] *= width * s * (1.0 - s)
+            grad *= jacobian
         if scale.ndim == 2:
             return logit, np.square(grad @ scale).sum(1)
         return logit, np.square(grad) @ np.square(scale)

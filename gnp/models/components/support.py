@@ -68,12 +68,21 @@ class BoxLogit(NamedTuple):
         (`gnp.inference.online`)."""
         if not u.is_cpu or u.requires_grad or self.low.dim() != 1:
             return self.latent(u), self.jacobian(u)
-        x = u.numpy()
-        low = self.low.numpy().astype(x.dtype, copy=False)
-        width = self.high.numpy().astype(x.dtype, copy=False) - low
-        b = low.shape[0]
-        s = 1.0 / (1.0 + np.exp(-x[:b]))
-        z, jacobian = x.copy(), np.ones_like(x)
-        z[:b] = low + width * s
-        jacobian[:b] = width * s * (1.0 - s)
+        z, jacobian = point_arrays(u.numpy(), *self.arrays(u.numpy().dtype))
         return torch.from_numpy(z), torch.from_numpy(jacobian)
+
+    def arrays(self, dtype: np.dtype = np.float32) -> tuple[np.ndarray, np.ndarray]:
+        """`(low, high − low)` of one box as arrays, what `point_arrays` takes."""
+        low = np.asarray(self.low.detach().cpu(), dtype=dtype)
+        return low, np.asarray(self.high.detach().cpu(), dtype=dtype) - low
+
+
+def point_arrays(u: np.ndarray, low: np.ndarray, width: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`BoxLogit.latent` and `BoxLogit.jacobian` of one u `[d]` in NumPy, the box `(low, width)`
+    `[b]` (`BoxLogit.arrays`): the map of a belief's linearisation point."""
+    b = low.shape[0]
+    s = 1.0 / (1.0 + np.exp(-u[:b]))
+    z, jacobian = u.copy(), np.ones_like(u)
+    z[:b] = low + width * s
+    jacobian[:b] = width * s * (1.0 - s)
+    return z, jacobian
