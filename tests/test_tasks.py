@@ -158,6 +158,25 @@ def test_registry_pairs_the_gnp_with_its_observation_model(trained: dict, models
     assert sum(p.numel() for p in observation.parameters()) > 0
 
 
+def test_a_models_weights_load_from_the_store_named_not_the_global_one(
+        models, uri: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A `models:/` download resolved through MLflow's global registry URI found no such model
+    when the store named by `tracking_uri` was another (a sweep run from another folder)."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    monkeypatch.delenv("MLFLOW_REGISTRY_URI", raising=False)
+    previous = mlflow.get_tracking_uri()
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path / 'other.db'}")
+    try:
+        monkeypatch.setattr(registry, "_LOADED", {})
+        gnp, observation = registry.load_pair(models, uri)
+    finally:
+        mlflow.set_tracking_uri(previous)
+    assert registry.weights_digest(gnp) == mlflow.MlflowClient(uri).get_model_version(
+        "gnp-boxes-gnp", "1").tags["gnp.weights_sha256"]
+    assert sum(p.numel() for p in observation.parameters()) > 0
+
+
 @pytest.fixture(scope="module")
 def sweep_root(cfg: Config, models, tmp_path_factory: pytest.TempPathFactory) -> Path:
     return tmp_path_factory.mktemp("tasks-sweep") / f"sweep-{sweep_id(cfg, {'boxes': models})}"

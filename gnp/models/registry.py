@@ -245,12 +245,16 @@ def load_model(uri: str, tracking_uri: str | None = None) -> nn.Module:
     from gnp.models.gnp import GNP, ObservationModel
 
     store = registry_store(tracking_uri)
-    mv = get_version(mlflow.MlflowClient(store, store), uri)
+    client = mlflow.MlflowClient(store, store)
+    mv = get_version(client, uri)
     key = (store, version_uri(mv))
     if key not in _LOADED:
+        # the version's own artifact location: a models:/ URI would be resolved through
+        # MLflow's global registry URI, not this store
+        source = client.get_model_version_download_uri(mv.name, mv.version)
         with tempfile.TemporaryDirectory() as tmp:
             local = Path(mlflow.artifacts.download_artifacts(
-                artifact_uri=version_uri(mv), dst_path=tmp, tracking_uri=store))
+                artifact_uri=source, dst_path=tmp, tracking_uri=store))
             path = local / "extra_files" / WEIGHTS_FILE
             if not path.is_file():
                 raise ConfigError(f"{version_uri(mv)}: no extra_files/{WEIGHTS_FILE} (registered "
