@@ -122,6 +122,10 @@ class GraspConfig(_Strict):
 class LabelConfig(_Strict):
     """The PyBullet stability test (docs/design.md §3); `gnp.sim.labeller` documents the protocol."""
 
+    protocol: Literal["gnp", "authors"] = "gnp"
+    """"gnp": the fields below decide the test (`gnp.sim.labeller`); "authors": the authors'
+    checker's own fixed schedule, hold and end-pose test (`gnp.sim.authors`), which leaves every
+    other field at its default."""
     mode: Literal["fast", "reference"] = "fast"
     n_directions: int = Field(default=20, ge=1)
     acceleration: float = Field(default=10.0, gt=0)
@@ -136,6 +140,16 @@ class LabelConfig(_Strict):
     solver_iterations: int = Field(default=35, ge=1)
     """Fast mode's constraint-solver iterations per step (the reference mode uses the next)."""
     reference_solver_iterations: int = Field(default=150, ge=1)
+
+    @model_validator(mode="after")
+    def _protocol(self) -> LabelConfig:
+        if self.protocol == "authors":
+            changed = sorted(n for n in self.model_fields_set - {"protocol"}
+                             if getattr(self, n) != type(self).model_fields[n].default)
+            if changed:
+                raise ValueError(f"protocol: 'authors' runs the authors' fixed schedule, so "
+                                 f"{', '.join(changed)} (protocol 'gnp' only) must stay at the default")
+        return self
 
 
 class FeatureConfig(_Strict):
@@ -254,6 +268,7 @@ RUNTIME_FIELDS: dict[str, object] = {"runner": True, "objects_per_chunk": True,
 
 
 UNHASHED_DEFAULTS: dict[str, dict[str, object]] = {
+    "label": {"protocol": "gnp"},
     "model": {"encoder_pool": "max", "encoder_covariance": "diagonal", "encoder_support": "latent"},
     "train": {"synthetic_fraction": 0.0, "from_observation": "no", "kl_ramp": None,
               "rotation": "none", "objective": "elbo", "histories_per_epoch": 16384,

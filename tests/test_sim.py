@@ -243,3 +243,37 @@ def test_bench_sim_labels_pybullets_own_objects_in_both_modes():
     agreed = meshes["agreement"] * meshes["grasps"]
     assert abs(agreed - round(agreed)) < 1e-9 and agreed >= meshes["grasps"] / 2  # labels that agree
     assert meshes["labels_per_s_per_core_fast"] > meshes["labels_per_s_per_core_reference"] > 0
+
+
+@pytest.fixture(scope="module")
+def authors_labeller():
+    with Labeller(LabelConfig(protocol="authors")) as lab:
+        yield lab
+
+
+def test_authors_protocol_holds_a_centred_strong_grasp_on_a_light_box(authors_labeller):
+    authors_labeller.load(BOX, Dynamics(0.1, 0.3, np.zeros(3)))
+    y, outcomes = authors_labeller.label(side_grasps([0.0], [20]))
+    assert y[0] == 1 and outcomes[0].translation < 0.02
+
+
+def test_authors_protocol_drops_a_weak_far_grasp_on_a_heavy_slippery_box(authors_labeller):
+    authors_labeller.load(BOX, Dynamics(0.3, 0.1, np.array([0.0, 0.0, 0.05])))
+    y, outcomes = authors_labeller.label(side_grasps([-0.05], [5]))
+    assert y[0] == 0 and outcomes[0].translation > 0.02 and outcomes[0].failed_direction >= 0
+
+
+def test_label_protocol_default_keeps_hashes_and_authors_changes_the_data_hash():
+    assert tiny_config(protocol="gnp").data_hash() == tiny_config().data_hash()
+    assert tiny_config(protocol="gnp").hash() == tiny_config().hash()
+    assert tiny_config(protocol="authors").data_hash() != tiny_config().data_hash()
+
+
+def test_label_protocol_rejects_unknown_values_and_gnp_only_fields():
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError, match="protocol"):
+        LabelConfig(protocol="paper")
+    with pytest.raises(ValidationError, match="protocol: 'authors'.*hold_s"):
+        LabelConfig(protocol="authors", hold_s=1.0)
+    assert LabelConfig(protocol="authors", n_directions=20).protocol == "authors"

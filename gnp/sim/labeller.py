@@ -6,7 +6,8 @@ pose with no gravity. Both fingers close under velocity control capped at the gr
 in the plane perpendicular to the closing axis, gravity is set to `acceleration` along it for
 `hold_s`: the grasp is unstable if the object moves more than `max_translation` or rotates more
 than `max_rotation_deg` relative to the hand, or loses contact with a finger. With
-`criterion: translation` the rotation test is off (the authors' labeller as it ran).
+`criterion: translation` the rotation test is off. `protocol: authors` runs the authors'
+checker's own schedule, hold and end-pose test instead (`gnp.sim.authors`).
 
 Two modes give the same labels up to the slip threshold's chaos (`gnp bench sim` measures it):
 - ``fast``: one world per object (the object body is built once); the fingers start 2 mm
@@ -35,6 +36,7 @@ from gnp.config import LabelConfig
 from gnp.objects.dynamics import Dynamics, principal_frame
 from gnp.objects.geometry import Geometry
 from gnp.runtime import import_pybullet
+from gnp.sim import authors
 from gnp.sim.grasps import Grasps, perpendicular
 from gnp.sim.hand import FINGER_OPEN, PAD_DEPTH, hand_in_object, hand_urdf
 
@@ -116,6 +118,7 @@ class Labeller:
 
     def __init__(self, cfg: LabelConfig):
         self.cfg = cfg
+        self._authors = cfg.protocol == "authors"
         self._max_rotation = cfg.max_rotation_deg if cfg.criterion == "translation_rotation" else np.inf
         self.client = pb.connect(pb.DIRECT)
         self._mesh_file: str | None = None
@@ -141,7 +144,7 @@ class Labeller:
     def load(self, geometry: Geometry, dynamics: Dynamics) -> None:
         """Build the world for one object: the hand, and the object with these dynamics."""
         self._remove_mesh_file()
-        rot, moments = principal_frame(geometry, dynamics)
+        rot, moments = (authors.inertia if self._authors else principal_frame)(geometry, dynamics)
         fd, path = tempfile.mkstemp(prefix="gnp-obj-", suffix=".obj")
         with os.fdopen(fd, "w") as f:
             offset = 1
@@ -155,7 +158,11 @@ class Labeller:
         self._dynamics = dynamics
         self._moments = moments
         self._body_in_object = (rot, np.asarray(dynamics.com, dtype=float))
-        self._build_world(self.cfg.solver_iterations)
+        self._build_world(self._solver_iterations)
+
+    @property
+    def _solver_iterations(self) -> int:
+        return authors.SOLVER_ITERATIONS if self._authors else self.cfg.solver_iterations
 
     def _build_world(self, solver_iterations: int) -> None:
         c = self.client
@@ -167,12 +174,15 @@ class Labeller:
         shape = pb.createCollisionShape(pb.GEOM_MESH, fileName=self._mesh_file, physicsClientId=c)
         self.body = pb.createMultiBody(self._dynamics.mass, shape, basePosition=AWAY,
                                        physicsClientId=c)
+        body_dynamics = (authors.OBJECT_DYNAMICS if self._authors else
+                         {"spinningFriction": 0.0, "linearDamping": 0.0, "angularDamping": 0.0})
         pb.changeDynamics(self.body, -1, lateralFriction=self._dynamics.friction,
-                          spinningFriction=0.0, rollingFriction=0.0,
-                          localInertiaDiagonal=self._moments.tolist(),
-                          linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
+                          rollingFriction=0.0, localInertiaDiagonal=self._moments.tolist(),
+                          **body_dynamics, physicsClientId=c)
         for j in (0, 1):
             pb.setJointMotorControl2(self.hand, j, pb.VELOCITY_CONTROL, force=0, physicsClientId=c)
+        if self._authors:
+            authors.couple_fingers(c, self.hand)
         self._initial_state = pb.saveState(physicsClientId=c)
 
     def _place(self, grasps: Grasps, i: int, opening: float = FINGER_OPEN) -> None:
@@ -314,6 +324,24 @@ class Labeller:
                 failed, lost = d, lost_d
         return Outcome(failed < 0, worst_t, worst_r, failed, lost)
 
+    def _label_authors(self, grasps: Grasps, i: int) -> Outcome:
+        """The authors' protocol (`gnp.sim.authors`): re-close from open for every direction and
+        judge the end pose; stops at the first failing direction."""
+        c = self.client
+        force = float(grasps.force[i])
+        hand_rot, hand_pos = hand_in_object(grasps.rotation()[i : i + 1], grasps.center[i : i + 1])
+        directions = perturbation_directions(HAND_CLOSING_AXIS, authors.N_DIRECTIONS)
+        worst_t = worst_r = 0.0
+        for d, gravity in enumerate(authors.gravity_vectors(directions, hand_rot[0], hand_pos[0])):
+            self._place(grasps, i)
+            authors.close(c, self.hand, force)
+            (p0, q0), (p1, q1) = authors.hold(c, self.hand, self.body, gravity, force)
+            t, r = math.dist(p0, p1), _rotation_angle_deg(q0, q1)
+            worst_t, worst_r = max(worst_t, t), max(worst_r, r)
+            if t > authors.MAX_TRANSLATION:
+                return Outcome(False, worst_t, worst_r, d, False)
+        return Outcome(True, worst_t, worst_r, -1, False)
+
     def _moved_too_far(self, translation: float, rotation_deg: float) -> bool:
         return translation > self.cfg.max_translation or rotation_deg > self._max_rotation
 
@@ -322,9 +350,12 @@ class Labeller:
         reference = self.cfg.mode == "reference"
         outcomes = []
         for i in range(len(grasps)):
-            if reference:
-                self._build_world(self.cfg.reference_solver_iterations)
-            outcomes.append(self._label_one(grasps, i, reference))
+            if self._authors:
+                outcomes.append(self._label_authors(grasps, i))
+            else:
+                if reference:
+                    self._build_world(self.cfg.reference_solver_iterations)
+                outcomes.append(self._label_one(grasps, i, reference))
         if reference:
             self._build_world(self.cfg.solver_iterations)
         return np.array([o.stable for o in outcomes], dtype=np.int8), outcomes
