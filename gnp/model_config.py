@@ -18,7 +18,7 @@ DYNAMICS_DIM = 5
 Widths = tuple[PositiveInt, ...]
 Rotation = Literal["none", "z", "any"]
 """`TrainConfig.rotation`: none, about the vertical axis, or uniform on SO(3)."""
-Pool = Literal["max", "mean", "max_mean"]
+Pool = Literal["max", "mean", "max_mean", "max_mean_sites"]
 """`ModelConfig.encoder_pool`: how the set encoder pools its grasps (`components/encoder.py`)."""
 Covariance = Literal["diagonal", "full"]
 """`ModelConfig.encoder_covariance`: q's Gaussian family (`components/gaussian.py`)."""
@@ -45,7 +45,9 @@ class ModelConfig(_Strict):
     encoder_head_widths: Widths = (64,)
     encoder_pool: Pool = "max"
     """How the set encoder pools its grasps: "max" (the paper's PointNet), "mean" (sum and
-    count, so that agreeing evidence accumulates) or "max_mean" (both; docs/design.md §5)."""
+    count, so that agreeing evidence accumulates), "max_mean" (both) or "max_mean_sites" (both,
+    and Bayesian aggregation of per-grasp Gaussian sites; needs encoder_covariance "full";
+    docs/design.md §5)."""
     encoder_covariance: Covariance = "diagonal"
     """q's Gaussian family: "diagonal" (the paper's) or "full" (a Cholesky factor, which carries
     the correlations of the filter's posterior between the dynamics; docs/design.md §5)."""
@@ -56,6 +58,13 @@ class ModelConfig(_Strict):
     standardised dynamics; docs/design.md §5)."""
     decoder_widths: Widths = Field(default=(128, 64), min_length=1)
     """Hidden layers of the decoder; the first one is split into grasp and latent parts."""
+
+    @model_validator(mode="after")
+    def _sites_need_full(self) -> ModelConfig:
+        if self.encoder_pool == "max_mean_sites" and self.encoder_covariance != "full":
+            raise ValueError("encoder_pool: 'max_mean_sites' needs encoder_covariance: full (its "
+                             f"sites' precisions are rank-one matrices), got {self.encoder_covariance!r}")
+        return self
 
 
 GNP_ONLY_MODEL_FIELDS = frozenset({"latent_dim", "encoder_widths", "encoder_head_widths",

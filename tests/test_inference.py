@@ -372,7 +372,8 @@ def test_bad_configuration_is_rejected():
 
 
 @pytest.mark.parametrize(("pool", "covariance"), [("max", "diagonal"), ("mean", "diagonal"),
-                                                  ("max_mean", "diagonal"), ("max_mean", "full")])
+                                                  ("max_mean", "diagonal"), ("max_mean", "full"),
+                                                  ("max_mean_sites", "full")])
 def test_encoder_head_of_one_state_is_the_batched_heads(pool: str, covariance: str) -> None:
     """A single state (a belief's, read without masks) gives the head of that state in a batch,
     and the empty set's state still gives N(0, I) (σ = 1, or L = I for a full covariance)."""
@@ -380,14 +381,15 @@ def test_encoder_head_of_one_state_is_the_batched_heads(pool: str, covariance: s
 
     torch.manual_seed(0)
     encoder = Encoder(7, (16, 8), (8,), 5, pool, covariance)
-    state = encoder.pool(torch.randn(4, 8))
+    with torch.no_grad():
+        state = encoder.pool(encoder.point_features(torch.randn(4, 7), torch.tensor([1.0, 0, 0, 1])))
     for one, batched in zip(encoder.head(state), encoder.head(state[None]), strict=True):
         torch.testing.assert_close(one, batched[0])
     mu, scale = encoder.head(state)
     if covariance == "full":
         assert scale.shape == (5, 5) and torch.equal(scale, scale.tril()) and bool((scale.diagonal() > 0).all())
         assert bool((scale.tril(-1) != 0).any())
-    empty = encoder.pool(torch.zeros(0, 8))
+    empty = encoder.pool(torch.zeros(0, encoder.feature_dim))
     mu, scale = encoder.head(empty)
     prior_mu, prior_scale = encoder.prior()
     assert torch.equal(mu, torch.zeros(5)) and torch.equal(mu, prior_mu)
@@ -396,7 +398,8 @@ def test_encoder_head_of_one_state_is_the_batched_heads(pool: str, covariance: s
 
 
 @pytest.mark.parametrize(("pool", "covariance"), [("max", "diagonal"), ("mean", "diagonal"),
-                                                  ("max_mean", "diagonal"), ("max_mean", "full")])
+                                                  ("max_mean", "diagonal"), ("max_mean", "full"),
+                                                  ("max_mean_sites", "full")])
 def test_online_gnp_computes_what_the_torch_modules_compute(pool: str, covariance: str) -> None:
     """`OnlineGNP` (NumPy) gives the encoder's state and q after each update of one or several
     grasps, and the decoder's linearised logits, as the torch modules do; `GNPModel` uses it

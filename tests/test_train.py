@@ -453,7 +453,7 @@ def test_posterior_objective_trains_the_encoder_alone_on_synthetic_histories(
     assert bool((low < high).all())
 
 
-@pytest.mark.parametrize("pool", ["max", "mean", "max_mean"])
+@pytest.mark.parametrize("pool", ["max", "mean", "max_mean", "max_mean_sites"])
 def test_prefix_states_are_each_prefix_pooled(pool: str) -> None:
     """The running max / sum / count of `prefix_states` is, at every t, the encoder's own pooled
     state of the first t grasps, so the posterior loss scores exactly q(z | D_t)."""
@@ -461,8 +461,8 @@ def test_prefix_states_are_each_prefix_pooled(pool: str) -> None:
     from gnp.models.histories import prefix_states
 
     torch.manual_seed(0)
-    encoder = Encoder(7, (16, 8), (8,), 5, pool)
-    features = torch.randn(3, 6, 8)
+    encoder = Encoder(7, (16, 8), (8,), 5, pool, "full" if pool == "max_mean_sites" else "diagonal")
+    features = torch.randn(3, 6, encoder.feature_dim)
     states = prefix_states(encoder, features)
     for t in range(1, 7):
         torch.testing.assert_close(states[:, t - 1], encoder.pool(features[:, :t]))

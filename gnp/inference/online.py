@@ -75,6 +75,10 @@ class OnlineGNP:
         # where L's diagonal and the entries below it (row by row) sit in L.ravel()
         self._diagonal = np.arange(d) * (d + 1)
         self._below = np.ravel_multi_index(np.tril_indices(d, -1), (d, d))
+        self._sites = encoder.sites
+        if self._sites:
+            self._site_layer = (_array(encoder.site_layer.weight.T), _array(encoder.site_layer.bias))
+            self._prior_precision = np.logaddexp(0.0, _array(encoder.prior_precision)).astype(np.float32)
         self._decoder_grasp = (_array(decoder.grasp_layer.weight.T), _array(decoder.grasp_layer.bias))
         self._decoder_latent = _array(decoder.latent_layer.weight)
         self._decoder_rest = _linear_layers(decoder.rest)
@@ -83,7 +87,18 @@ class OnlineGNP:
         """`Encoder.point_features`: `x [n, Eg]`, `labels [n]` -> `[n, F]`."""
         h = x @ self._grasp_weight_t + self._label_bias[0]
         h += labels[:, None] * self._label_weight
-        return _run(self._point_rest, h)
+        return self._with_sites(_run(self._point_rest, h))
+
+    def _with_sites(self, features: np.ndarray) -> np.ndarray:
+        """`Encoder._with_sites`: each grasp's site (r, v vᵀ) after its features `[..., W]`."""
+        if not self._sites:
+            return features
+        d = self._latent_dim
+        weight_t, bias = self._site_layer
+        rv = features @ weight_t + bias
+        r, v = rv[..., :d], rv[..., d:]
+        outer = (v[..., :, None] * v[..., None, :]).reshape(*v.shape[:-1], d * d)
+        return np.concatenate([features, r, outer], -1)
 
     def observe(self, pooled: np.ndarray | None, x: np.ndarray, labels: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -92,7 +107,7 @@ class OnlineGNP:
         n, f = x.shape[0], self._features
         if n == 1:  # one grasp, as a vector: its features are the max and the sum of its set
             h = x[0] @ self._grasp_weight_t + self._label_bias[int(labels[0])]
-            top = total = _run(self._point_rest, h)
+            top = total = self._with_sites(_run(self._point_rest, h))
         else:
             features = self.point_features(x, labels)
             top = features.max(0) if self._max else None
@@ -130,7 +145,21 @@ class OnlineGNP:
         scale = np.zeros(d * d, dtype=np.float32)
         scale[self._diagonal] = sigma
         scale[self._below] = out[2 * d:]
-        return out[:d], scale.reshape(d, d)
+        scale = scale.reshape(d, d)
+        if not self._sites:
+            return out[:d], scale
+        mu_s, scale_s = self._site_gaussian(state)
+        return mu_s + scale_s @ out[:d], scale_s @ scale
+
+    def _site_gaussian(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`Encoder._site_gaussian` of a non-empty state: the sites' sums are its sum part's
+        last d + d² entries."""
+        d = self._latent_dim
+        sums = state[-1 - d - d * d:-1]
+        r, precision = sums[:d], sums[d:].reshape(d, d) + np.diag(self._prior_precision)
+        chol_inverse = np.linalg.inv(np.linalg.cholesky(precision))
+        inverse = chol_inverse.T @ chol_inverse
+        return inverse @ r, np.linalg.cholesky(inverse)
 
     def linearised_logits(self, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """`Decoder.linearised` of grasp embeddings `x [n, Eg]` at one latent `z [d]`: the

@@ -12,6 +12,14 @@ one state for D and M·2 per-grasp features (`extend`), not 2M re-encodings of t
 - "mean": the per-feature sum and the number of grasps n; `head` reads the mean and log(1 + n),
   so evidence accumulates as in a posterior's sum of log-likelihoods; n = 0 gives N(0, I).
 - "max_mean": both, side by side.
+- "max_mean_sites": "max_mean" with Bayesian aggregation of Gaussian sites (Volpp et al. 2021,
+  "Bayesian context aggregation for neural processes"): each grasp's features also give a site,
+  a natural mean r and a rank-one precision v vᵀ from two linear maps, appended to its features
+  and so summed by the pool; q's precision is a learned diagonal prior precision plus the sum of
+  the sites', its mean that precision's solve of the summed r, and the head MLP corrects that
+  Gaussian in its own whitened coordinates (μ = μ_s + L_s Δμ, L = L_s L_Δ). Where mean pooling
+  must learn how a posterior narrows with the count, the sites' precision grows with evidence by
+  construction. Needs the full covariance.
 """
 
 from __future__ import annotations
@@ -53,14 +61,24 @@ class Encoder(nn.Module):
         if covariance not in get_args(Covariance):
             raise ValueError(f"covariance must be one of {get_args(Covariance)}, got {covariance!r}")
         self.full_covariance = covariance == "full"
-        self.feature_dim = widths[-1]
+        self.sites = pool == "max_mean_sites"
+        if self.sites and not self.full_covariance:
+            raise ValueError("pool 'max_mean_sites' needs covariance 'full' (its sites' precisions "
+                             "are rank-one matrices)")
+        d = latent_dim
+        self.feature_dim = widths[-1] + (d + d * d if self.sites else 0)
+        """Per-grasp features F: the MLP's output, and with sites r [d] and v vᵀ [d²] after it."""
         self.latent_dim = latent_dim
-        self._max = pool in ("max", "max_mean")
-        self._sum = pool in ("mean", "max_mean")
+        self._max = pool in ("max", "max_mean", "max_mean_sites")
+        self._sum = pool in ("mean", "max_mean", "max_mean_sites")
         head_in = self.feature_dim * (self._max + self._sum) + self._sum
         self.point_mlp = mlp(in_dim + 1, widths[:-1], widths[-1])
-        below = latent_dim * (latent_dim - 1) // 2 if self.full_covariance else 0
-        self.head_mlp = mlp(head_in, head_widths, 2 * latent_dim + below)
+        below = d * (d - 1) // 2 if self.full_covariance else 0
+        self.head_mlp = mlp(head_in, head_widths, 2 * d + below)
+        if self.sites:
+            self.site_layer = nn.Linear(widths[-1], 2 * d)
+            self.prior_precision = nn.Parameter(torch.full((d,), math.log(math.e - 1.0)))
+            """softplus⁻¹ of the sites' diagonal prior precision (1 at initialisation)."""
 
     @property
     def pools_max(self) -> bool:
@@ -75,7 +93,7 @@ class Encoder(nn.Module):
     def point_features(self, grasp_emb: Tensor, labels: Tensor) -> Tensor:
         """`[..., n, Eg]`, labels `[..., n]` in {0, 1} -> `[..., n, F]`."""
         y = (labels if labels.dtype == grasp_emb.dtype else labels.to(grasp_emb.dtype)).unsqueeze(-1)
-        return run_mlp(self.point_mlp, torch.cat([grasp_emb, y], dim=-1))
+        return self._with_sites(run_mlp(self.point_mlp, torch.cat([grasp_emb, y], dim=-1)))
 
     def outcome_features(self, grasp_emb: Tensor) -> Tensor:
         """Features of each grasp with label 0 and with label 1, `[..., n, Eg] -> [2, ..., n, F]`
@@ -84,7 +102,17 @@ class Encoder(nn.Module):
         first = self.point_mlp[0]
         h0 = F.linear(grasp_emb, first.weight[:, :-1], first.bias)
         h = torch.stack([h0, h0 + first.weight[:, -1]])
-        return run_mlp(self.point_mlp, h, start=1)
+        return self._with_sites(run_mlp(self.point_mlp, h, start=1))
+
+    def _with_sites(self, features: Tensor) -> Tensor:
+        """The MLP's features `[..., n, W]` with each grasp's site appended (r, then v vᵀ row by
+        row), or as they are without sites."""
+        if not self.sites:
+            return features
+        d = self.latent_dim
+        r, v = F.linear(features, self.site_layer.weight, self.site_layer.bias).split(d, -1)
+        outer = (v.unsqueeze(-1) * v.unsqueeze(-2)).flatten(-2)
+        return torch.cat([features, r, outer], -1)
 
     def pool(self, features: Tensor, mask: Tensor | None = None) -> Tensor:
         """State of the set, `[..., n, F] -> [..., S]` (S = F for "max", F + 1 for "mean",
@@ -135,12 +163,31 @@ class Encoder(nn.Module):
             return mu, torch.eye(d).expand(*batch_shape, d, d).clone()
         return mu, torch.ones(*batch_shape, d)
 
-    def _gaussian(self, out: Tensor) -> tuple[Tensor, Tensor]:
-        """The head MLP's output `[..., 2d (+ d(d-1)/2)]` -> `(mu, scale)`; σ = 1e-4 + softplus."""
+    def _gaussian(self, out: Tensor, x: Tensor) -> tuple[Tensor, Tensor]:
+        """The head MLP's output `[..., 2d (+ d(d-1)/2)]` -> `(mu, scale)`; σ = 1e-4 + softplus.
+        With sites, that Gaussian is the correction of the sites' one, which the head's input
+        `x` (its mean part times the count) holds the sums of."""
         d = self.latent_dim
         mu, raw, below = out[..., :d], out[..., d:2 * d], out[..., 2 * d:]
         sigma = SIGMA_MIN + F.softplus(raw)
-        return mu, (lower_triangular(sigma, below) if self.full_covariance else sigma)
+        scale = lower_triangular(sigma, below) if self.full_covariance else sigma
+        if not self.sites:
+            return mu, scale
+        mu_s, scale_s = self._site_gaussian(x)
+        return mu_s + (scale_s @ mu.unsqueeze(-1)).squeeze(-1), scale_s @ scale
+
+    def _site_gaussian(self, x: Tensor) -> tuple[Tensor, Tensor]:
+        """The sites' Gaussian `(mu [..., d], L [..., d, d])` from a head input `x` (the max,
+        the mean, log(1 + n)): precision P = diag(softplus(prior)) + Σ v vᵀ, mean P⁻¹ Σ r."""
+        d = self.latent_dim
+        count = torch.expm1(x[..., -1:])
+        sums = x[..., -1 - d - d * d:-1] * count
+        r, outer = sums[..., :d], sums[..., d:].unflatten(-1, (d, d))
+        precision = outer + torch.diag_embed(F.softplus(self.prior_precision).expand_as(r))
+        chol = torch.linalg.cholesky(precision)
+        mu = torch.cholesky_solve(r.unsqueeze(-1), chol).squeeze(-1)
+        scale = torch.linalg.cholesky(torch.cholesky_inverse(chol))
+        return mu, scale
 
     def head(self, pooled: Tensor) -> tuple[Tensor, Tensor]:
         """State `[..., S] -> (mu, scale)` (σ `[..., d]` or L `[..., d, d]`); empty set ->
@@ -148,7 +195,7 @@ class Encoder(nn.Module):
         decides) or its count is 0. A single state that is not empty (a belief's, after a
         grasp) skips the masks: the few-row path of an update."""
         if pooled.dim() == 1 and (x := self._head_input(pooled)) is not None:
-            return self._gaussian(run_mlp(self.head_mlp, x))
+            return self._gaussian(run_mlp(self.head_mlp, x), x)
         if self._sum:
             f = self.feature_dim
             count = pooled[..., -1:]
@@ -159,7 +206,7 @@ class Encoder(nn.Module):
         else:
             empty = torch.isneginf(pooled[..., :1])
             x = pooled.masked_fill(empty, 0.0)
-        mu, scale = self._gaussian(run_mlp(self.head_mlp, x))
+        mu, scale = self._gaussian(run_mlp(self.head_mlp, x), x)
         if self.full_covariance:
             eye = torch.eye(self.latent_dim, dtype=scale.dtype, device=scale.device)
             return mu.masked_fill(empty, 0.0), torch.where(empty.unsqueeze(-1), eye, scale)
