@@ -61,22 +61,34 @@ def test_embedder_shapes() -> None:
 POOLS = get_args(Pool)
 
 
+def covariance_of(pool: str) -> str:
+    """q's family each pool is tested with: the sites need the full covariance."""
+    return "full" if pool == "max_mean_sites" else "diagonal"
+
+
+def standard(pool: str, shape: tuple[int, ...], d: int) -> torch.Tensor:
+    """N(0, I)'s scale in the pool's family: σ = 1, or L = I."""
+    return torch.eye(d).expand(*shape, d, d) if pool == "max_mean_sites" else torch.ones(*shape, d)
+
+
 @pytest.mark.parametrize("pool", POOLS)
 def test_encoder_empty_set_is_standard_normal(pool: str) -> None:
-    enc = Encoder(10, (16, 16), (8,), latent_dim=5, pool=pool)
+    enc = Encoder(10, (16, 16), (8,), latent_dim=5, pool=pool, covariance=covariance_of(pool))
+    one = standard(pool, (3,), 5)
     mu, sigma = enc.posterior(torch.randn(3, 0, 10), torch.zeros(3, 0))
-    assert mu.shape == sigma.shape == (3, 5)
-    assert torch.equal(mu, torch.zeros(3, 5)) and torch.equal(sigma, torch.ones(3, 5))
+    assert mu.shape == (3, 5) and sigma.shape == one.shape
+    assert torch.equal(mu, torch.zeros(3, 5)) and torch.equal(sigma, one)
     mask = torch.zeros(3, 4, dtype=torch.bool)
     mu, sigma = enc.posterior(torch.randn(3, 4, 10), torch.ones(3, 4), mask)
-    assert torch.equal(mu, torch.zeros(3, 5)) and torch.equal(sigma, torch.ones(3, 5))
+    assert torch.equal(mu, torch.zeros(3, 5)) and torch.equal(sigma, one)
     mu, sigma = enc.posterior(torch.randn(3, 4, 10), torch.ones(3, 4))
-    assert (sigma > 1e-4).all() and not torch.equal(sigma, torch.ones(3, 5))
+    diagonal = sigma.diagonal(dim1=-2, dim2=-1) if sigma.dim() == 3 else sigma
+    assert (diagonal > 1e-4).all() and not torch.equal(sigma, one)
 
 
 @pytest.mark.parametrize("pool", POOLS)
 def test_encoder_extend_equals_full_reencode(pool: str) -> None:
-    enc = Encoder(10, (16, 16), (8,), latent_dim=5, pool=pool)
+    enc = Encoder(10, (16, 16), (8,), latent_dim=5, pool=pool, covariance=covariance_of(pool))
     emb, labels = torch.randn(2, 6, 10), torch.randint(0, 2, (2, 6)).float()
     cand = torch.randn(2, 4, 10)
     for history in (0, 6):
@@ -95,7 +107,7 @@ def test_encoder_extend_equals_full_reencode(pool: str) -> None:
 
 @pytest.mark.parametrize("pool", POOLS)
 def test_encoder_mask_equals_subset_and_merge_equals_union(pool: str) -> None:
-    enc = Encoder(10, (16, 16), (8,), latent_dim=3, pool=pool)
+    enc = Encoder(10, (16, 16), (8,), latent_dim=3, pool=pool, covariance=covariance_of(pool))
     emb, labels = torch.randn(2, 6, 10), torch.randint(0, 2, (2, 6)).float()
     mask = torch.tensor([[1, 1, 0, 1, 0, 0]] * 2, dtype=torch.bool)
     keep = mask[0]
@@ -112,7 +124,7 @@ def test_only_a_mean_pool_counts_repeated_evidence(pool: str) -> None:
     """The same grasp seen once or five times: a max pools both alike (idempotent), a mean pool
     sees the count."""
     torch.manual_seed(0)
-    enc = Encoder(10, (16, 16), (8,), latent_dim=3, pool=pool)
+    enc = Encoder(10, (16, 16), (8,), latent_dim=3, pool=pool, covariance=covariance_of(pool))
     emb, labels = torch.randn(1, 1, 10), torch.ones(1, 1)
     once = enc.posterior(emb, labels)
     five = enc.posterior(emb.expand(1, 5, 10), labels.expand(1, 5))
@@ -195,7 +207,8 @@ def test_training_and_inference_paths_see_the_same_grasps(pool: str) -> None:
     in two batches holds the posterior of one."""
     batch = random_batch(b=3, t=7, m=5)
     torch.manual_seed(0)
-    gnp = GNP(TINY.model_copy(update={"encoder_pool": pool})).eval()
+    gnp = GNP(TINY.model_copy(update={"encoder_pool": pool,
+                                      "encoder_covariance": covariance_of(pool)})).eval()
     obs = ObservationModel(TINY).eval()
     with torch.no_grad():
         context, targets = gnp.embed_batch(batch)
