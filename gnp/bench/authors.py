@@ -17,18 +17,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+from sklearn.metrics import cohen_kappa_score
 
 from gnp.config import LabelConfig
 from gnp.objects import Dynamics, make_box
 from gnp.sim.grasps import Grasps
 from gnp.sim.labeller import Labeller
-
-
-def kappa(a: np.ndarray, b: np.ndarray) -> float:
-    """Cohen's κ of two binary label vectors (nan when both are constant and equal)."""
-    po = float(np.mean(a == b))
-    pe = a.mean() * b.mean() + (1 - a.mean()) * (1 - b.mean())
-    return (po - pe) / (1 - pe) if pe < 1 else float("nan")
 
 
 def box_grasps(case: dict) -> Grasps:
@@ -54,9 +48,9 @@ def agreement(peer_root: Path, boxes: list[str] | None = None) -> dict[str, dict
         default = np.array(case["label_ours"])
         out[name] = {"n": len(theirs), "stable_theirs": float(theirs.mean()),
                      "agree_default": float(np.mean(default == theirs)),
-                     "kappa_default": kappa(default, theirs),
+                     "kappa_default": float(cohen_kappa_score(default, theirs)),
                      "agree_authors": float(np.mean(authors == theirs)),
-                     "kappa_authors": kappa(authors, theirs),
+                     "kappa_authors": float(cohen_kappa_score(authors, theirs)),
                      "stable_authors": float(authors.mean()), "s_per_label_authors": seconds,
                      "authors_stable_theirs_unstable": int(((authors == 1) & (theirs == 0)).sum()),
                      "authors_unstable_theirs_stable": int(((authors == 0) & (theirs == 1)).sum())}

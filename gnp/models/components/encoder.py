@@ -163,25 +163,24 @@ class Encoder(nn.Module):
             return mu, torch.eye(d).expand(*batch_shape, d, d).clone()
         return mu, torch.ones(*batch_shape, d)
 
-    def _gaussian(self, out: Tensor, x: Tensor) -> tuple[Tensor, Tensor]:
+    def _gaussian(self, out: Tensor, pooled: Tensor) -> tuple[Tensor, Tensor]:
         """The head MLP's output `[..., 2d (+ d(d-1)/2)]` -> `(mu, scale)`; σ = 1e-4 + softplus.
-        With sites, that Gaussian is the correction of the sites' one, which the head's input
-        `x` (its mean part times the count) holds the sums of."""
+        With sites, that Gaussian is the correction of the sites' one, whose sums the state
+        `pooled` holds."""
         d = self.latent_dim
         mu, raw, below = out[..., :d], out[..., d:2 * d], out[..., 2 * d:]
         sigma = SIGMA_MIN + F.softplus(raw)
         scale = lower_triangular(sigma, below) if self.full_covariance else sigma
         if not self.sites:
             return mu, scale
-        mu_s, scale_s = self._site_gaussian(x)
+        mu_s, scale_s = self._site_gaussian(pooled)
         return mu_s + (scale_s @ mu.unsqueeze(-1)).squeeze(-1), scale_s @ scale
 
-    def _site_gaussian(self, x: Tensor) -> tuple[Tensor, Tensor]:
-        """The sites' Gaussian `(mu [..., d], L [..., d, d])` from a head input `x` (the max,
-        the mean, log(1 + n)): precision P = diag(softplus(prior)) + Σ v vᵀ, mean P⁻¹ Σ r."""
+    def _site_gaussian(self, pooled: Tensor) -> tuple[Tensor, Tensor]:
+        """The sites' Gaussian `(mu [..., d], L [..., d, d])` of a state (its sum part's last
+        d + d² entries): precision P = diag(softplus(prior)) + Σ v vᵀ, mean P⁻¹ Σ r."""
         d = self.latent_dim
-        count = torch.expm1(x[..., -1:])
-        sums = x[..., -1 - d - d * d:-1] * count
+        sums = pooled[..., -1 - d - d * d:-1]
         r, outer = sums[..., :d], sums[..., d:].unflatten(-1, (d, d))
         precision = outer + torch.diag_embed(F.softplus(self.prior_precision).expand_as(r))
         chol = torch.linalg.cholesky(precision)
@@ -195,7 +194,7 @@ class Encoder(nn.Module):
         decides) or its count is 0. A single state that is not empty (a belief's, after a
         grasp) skips the masks: the few-row path of an update."""
         if pooled.dim() == 1 and (x := self._head_input(pooled)) is not None:
-            return self._gaussian(run_mlp(self.head_mlp, x), x)
+            return self._gaussian(run_mlp(self.head_mlp, x), pooled)
         if self._sum:
             f = self.feature_dim
             count = pooled[..., -1:]
@@ -206,7 +205,7 @@ class Encoder(nn.Module):
         else:
             empty = torch.isneginf(pooled[..., :1])
             x = pooled.masked_fill(empty, 0.0)
-        mu, scale = self._gaussian(run_mlp(self.head_mlp, x), x)
+        mu, scale = self._gaussian(run_mlp(self.head_mlp, x), pooled)
         if self.full_covariance:
             eye = torch.eye(self.latent_dim, dtype=scale.dtype, device=scale.device)
             return mu.masked_fill(empty, 0.0), torch.where(empty.unsqueeze(-1), eye, scale)
