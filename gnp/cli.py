@@ -1,4 +1,4 @@
-"""The `gnp` command line: generate, train, evaluate, sweep, pipeline, serve, report, bench."""
+"""The `gnp` command line: generate, train, evaluate, sweep, demo, pipeline, serve, report, bench."""
 
 from __future__ import annotations
 
@@ -113,6 +113,38 @@ def _sweep(args: argparse.Namespace) -> int:
     print(f"  MLflow   parent run {result['parent_run_id']} in {uri}")
     print(f"  browse   .venv/bin/mlflow ui --backend-store-uri {uri}")
     print(f"           then {_ui_address(uri, cfg.name)}")
+    return 0
+
+
+def _demo(args: argparse.Namespace) -> int:
+    """`gnp demo`: the Fig. 10 demo of a registered Boxes GNP under each label protocol asked."""
+    import pandas as pd
+
+    from gnp.analysis import figures
+    from gnp.atomic import open_atomic
+    from gnp.evaluation.demo import run_demo
+    from gnp.models import registry
+    from gnp.tracking import check_reachable
+
+    cfg = load_config(args.config)
+    uri = check_reachable(args.tracking_uri)
+    models = registry.resolve(args.model or f"models:/gnp-boxes-gnp@{registry.latest_alias(cfg.name)}", uri)
+    if models.family != "boxes":
+        raise ConfigError(f"--model {args.model!r}: the demo's blocks are boxes, this GNP is {models.family}'s")
+    gnp, observation = registry.load_pair(models, uri)
+    tables = []
+    for protocol in args.protocol:
+        print(f"gnp demo {cfg.name}: labelling the blocks' grasps under protocol {protocol!r}", flush=True)
+        tables.append(run_demo(cfg, gnp, observation, n_pool=cfg.evaluation.demo_pool, seed=cfg.seed,
+                               protocol=protocol))
+    table = pd.concat(tables, ignore_index=True)
+    out = args.out or Path("runs") / f"{cfg.name}-fig10"
+    out.mkdir(parents=True, exist_ok=True)
+    with open_atomic(out / "fig10_demo.csv") as f:
+        table.to_csv(f, index=False)
+    figures.save(figures.fig10_demo(table, f"{cfg.name}, {models.gnp}"), out / "fig10_demo.png")
+    print(table.filter(regex="^(block|protocol|stable_fraction|success_|paper_)").to_string(index=False))
+    print(f"  results  {out}/fig10_demo.csv, {out}/fig10_demo.png")
     return 0
 
 
@@ -247,6 +279,16 @@ def build_parser() -> argparse.ArgumentParser:
                          help="time the front's beliefs again with this code (the earlier bench.json "
                               "kept as bench.K.json), rewriting the front and figures")
         cmd.set_defaults(func=_sweep)
+
+    demo = sub.add_parser("demo", help="the Fig. 10 demo of a registered Boxes GNP under each label protocol")
+    demo.add_argument("config", type=Path, help="config of the GNP (its label, features and evaluation sections)")
+    demo.add_argument("--model", default=None, metavar="URI",
+                      help="registered Boxes GNP (default models:/gnp-boxes-gnp@NAME-latest)")
+    demo.add_argument("--protocol", nargs="+", choices=["gnp", "authors"], default=["gnp", "authors"],
+                      help="label protocols of the blocks' grasps (default: both)")
+    demo.add_argument("--out", type=Path, default=None, help="folder (default runs/NAME-fig10)")
+    demo.add_argument("--tracking-uri", default=None, help="MLflow store (default sqlite:///mlflow.db)")
+    demo.set_defaults(func=_demo)
 
     pipe = sub.add_parser("pipeline", help="generate, train, sweep and plot (the main job)")
     pipe.add_argument("config", type=Path, nargs="?", default=Path("configs/smoke.yaml"))

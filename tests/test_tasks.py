@@ -345,6 +345,34 @@ def test_fig10_demo_runs_the_configs_belief(cfg: Config, models, uri: str) -> No
         assert list(table[key].astype(str)) == [value, value], key
 
 
+def test_fig10_demo_labels_the_blocks_under_the_protocol_asked(cfg: Config, models, uri: str) -> None:
+    gnp, observation = registry.load_pair(models, uri)
+    table = run_demo(cfg, gnp, observation, n_adapt=2, n_trials=2, n_pool=4, trial_pool=3, seed=cfg.seed,
+                     protocol="authors")
+    assert list(table["protocol"]) == ["authors", "authors"]
+    counts = table.filter(like="success_").map(lambda v: int(str(v).split("/")[0]))
+    assert {"success_at2_gnp", "success_at2_ibis1000", "success_true_dynamics"} <= set(counts.columns)
+    assert bool(counts.le(counts["success_any_stable"], axis=0).all().all())
+    assert set(table["stable_fraction_5N"] * 8) <= set(range(9))  # 8 labelled grasps per block
+
+
+def test_gnp_demo_writes_the_table_and_figure_of_a_registered_gnp(cfg: Config, models, uri: str,
+                                                                   tmp_path: Path) -> None:
+    import yaml
+
+    from gnp.cli import main
+
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(CONFIG))
+    out = tmp_path / "fig10"
+    assert main(["demo", str(path), "--model", models.gnp, "--protocol", "gnp", "--out", str(out),
+                 "--tracking-uri", uri]) == 0
+    table = pd.read_csv(out / "fig10_demo.csv")
+    assert list(table["block"]) == ["block 1", "block 2"] and set(table["protocol"]) == {"gnp"}
+    assert (out / "fig10_demo.png").stat().st_size > 0
+    assert main(["demo", str(path), "--model", models.observation, "--tracking-uri", uri]) == 2  # not a GNP
+
+
 def test_log_points_makes_timed_child_runs_once(cfg: Config, evaluated, sweep_root: Path, parent: str,
                                                 dataset, models, uri: str) -> None:
     store = SweepStore(sweep_root)

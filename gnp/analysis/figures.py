@@ -323,14 +323,16 @@ def _fraction(count: str) -> float:
 
 
 def fig10_demo(demo: pd.DataFrame, note: str | None = None) -> plt.Figure:
-    """Fig. 10 in simulation: success over the test trials per block, before and after adaptation,
-    with the pick at the true dynamics (the ceiling, where the demo has it), next to the paper's
-    robot results."""
+    """Fig. 10 in simulation: success over the test trials per block (and label protocol, where the
+    demo ran several), before and after adaptation, with the particle filter's and the pick at the
+    true dynamics (the ceiling) where the demo has them, next to the paper's robot results."""
     adapted = next(c for c in demo.columns if c.startswith("success_at") and c.endswith("_gnp")
                    and c != "success_at0_gnp")
     n_adapt = adapted.removeprefix("success_at").removesuffix("_gnp")
     bars = (("success_at0_geometry", "@0 geometry only", None), ("success_at0_gnp", "@0 GNP", None),
             (adapted, f"@{n_adapt} GNP (IG)", None),
+            *((c, f"@{n_adapt} IBIS {c.rsplit('ibis', 1)[1]} (IG)", "xx") for c in demo.columns
+              if c.startswith(f"success_at{n_adapt}_ibis")),
             ("success_true_dynamics", "true dynamics (ceiling)", ".."),
             ("paper_at0", "paper robot @0", "//"), ("paper_at10", "paper robot @10", "//"))
     bars = tuple(b for b in bars if b[0] in demo.columns)  # sweeps before the ceiling have none
@@ -343,7 +345,9 @@ def fig10_demo(demo: pd.DataFrame, note: str | None = None) -> plt.Figure:
         ax.bar(xs, ys, width, label=label, hatch=hatch, alpha=0.55 if hatch else 1.0)
         for xi, y, v in zip(xs, ys, demo[col], strict=True):
             ax.text(xi, y + 0.02, str(v), ha="center", va="bottom", fontsize=7.5)
-    ax.set_xticks(x, [f"{r.block}\n{r.mass_g} g, CoM {r.com_cm} cm" for r in demo.itertuples()])
+    protocols = "protocol" in demo.columns and demo["protocol"].nunique() > 1
+    ax.set_xticks(x, [f"{r.block}\n{r.mass_g} g, CoM {r.com_cm} cm"
+                      + (f"\nlabels: {r.protocol}" if protocols else "") for r in demo.itertuples()])
     ax.set(ylabel="grasp success rate (5 N grasps)", ylim=(0, 1.25))
     ax.legend(fontsize=8, ncols=3, loc="upper center")
     return _finish(fig, [], "Fig. 10: weighted blocks, success before and after adaptation", note)

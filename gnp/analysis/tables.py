@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pandas as pd
 
 from gnp.evaluation.front import front_label, steps_of
@@ -141,7 +143,12 @@ def demo_table(demo: pd.DataFrame) -> pd.DataFrame:
              "stable_fraction_5N": "stable at 5 N", "success_at0_geometry": "@0 geometry only",
              "success_at0_gnp": "@0 GNP", "paper_at0": "paper robot @0", "paper_at10": "paper robot @10",
              "success_true_dynamics": "true dynamics (ceiling)", "success_any_stable": "any stable candidate"}
-    return demo.rename(columns=lambda c: names.get(c, c.replace("success_at", "@").replace("_gnp", " GNP (IG)")))
+    return demo.rename(columns=lambda c: names.get(c, re.sub(r"^success_at(\d+)_(gnp|ibis)(\d*)$", _adapted, c)))
+
+
+def _adapted(m: re.Match) -> str:
+    """"success_at10_gnp" -> "@10 GNP (IG)", "success_at10_ibis1000" -> "@10 IBIS 1000 (IG)"."""
+    return f"@{m[1]} {m[2].upper()}{' ' + m[3] if m[3] else ''} (IG)"
 
 
 def headline(metrics: pd.DataFrame, timings: pd.DataFrame) -> pd.DataFrame:

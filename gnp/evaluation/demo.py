@@ -11,7 +11,14 @@ each row names it (`describe`: gnp_samples, gnp_refine_steps, ...).
 Two ceilings tell a weak GNP from a hard block: with the observation model, the success of the
 grasp it picks at the block's true dynamics (`success_true_dynamics`, what a perfect posterior
 would pick, under the filter's model), and the trials in which any candidate holds
-(`success_any_stable`, what any chooser could reach).
+(`success_any_stable`, what any chooser could reach). With the observation model the particle
+filter (IBIS) adapts too, by its own information gain over candidates drawn alike: whether 10
+grasps of the block hold the information the GNP misses (`success_at10_ibis1000`).
+
+The blocks' grasps are labelled under the config's `label` protocol, or under `protocol`
+("gnp" or "authors", `gnp.sim.authors`): the paper's robot labels a grasp by whether the block
+slips after lifting, which neither protocol is, so the README shows the demo under both. The
+models stay those trained on the config's labels; only the blocks' labels change.
 """
 
 from __future__ import annotations
@@ -23,10 +30,13 @@ import pandas as pd
 import torch
 
 from gnp.acquisition import choose
-from gnp.config import Config, GraspConfig
+from gnp.config import Config, GraspConfig, LabelConfig
 from gnp.data.features import dense_cloud, dynamics_vector, global_cloud, grasp_vectors, local_clouds
+from gnp.data.prior import prior_box
 from gnp.evaluation.beliefs import describe, gnp_belief
-from gnp.inference.models import GNPModel
+from gnp.inference.belief import Belief
+from gnp.inference.models import GNPModel, ObservationLikelihood
+from gnp.inference.particle_filter import ParticleFilter
 from gnp.models.gnp import GNP, ObservationModel
 from gnp.objects import Dynamics, make_box
 from gnp.sim.grasps import sample_grasps
@@ -52,18 +62,38 @@ DEMO_FRICTION = 0.3
 """The blocks' friction is not reported. The top of the training range: at 0.2 two 5 N fingers hold at most 2 N, less than the 2.4 N a 236 g block weighs under 10 m/s², so nothing could succeed."""
 
 
+FILTER_PARTICLES = 1000
+"""IBIS's particles in the demo: within 0.001 of 10,000 in median AP on Boxes (docs/results.md)."""
+
+
+def _adapt(belief: Belief, x: torch.Tensor, labels: np.ndarray, pool_idx: np.ndarray, n_adapt: int,
+           trial_pool: int, rng: np.random.Generator, seed: int) -> None:
+    """`n_adapt` updates of `belief`: a random first grasp of the adaptation pool, then each the
+    information-gain pick among `trial_pool` candidates drawn from those not yet taken."""
+    trng = torch.Generator().manual_seed(seed)
+    unused = list(pool_idx)
+    for step in range(n_adapt):
+        pool = rng.choice(unused, size=min(trial_pool, len(unused)), replace=False)
+        i = int(pool[0]) if step == 0 else int(pool[choose("ig", belief, x[pool], trng)])
+        unused.remove(i)
+        belief.update(x[i : i + 1], torch.tensor([float(labels[i])]))
+
+
 def run_demo(cfg: Config, gnp: GNP, observation: ObservationModel | None = None, n_adapt: int = 10,
-             n_trials: int = 20, n_pool: int = 200, trial_pool: int = 20, seed: int = 0) -> pd.DataFrame:
+             n_trials: int = 20, n_pool: int = 200, trial_pool: int = 20, seed: int = 0,
+             protocol: str | None = None) -> pd.DataFrame:
     """One row per block: success counts @0 (geometry only), GNP @0 and GNP @n_adapt, the
-    trials with a stable candidate, and with `observation`, its pick at the true dynamics."""
+    trials with a stable candidate, and with `observation`, its pick at the true dynamics and
+    IBIS's @n_adapt; the blocks labelled under `protocol` (default: the config's)."""
     rows = []
     grasp_cfg = GraspConfig(force=(DEMO_FORCE, DEMO_FORCE))
+    label_cfg = cfg.label if protocol in (None, cfg.label.protocol) else LabelConfig(protocol=protocol)
     model = GNPModel(gnp)
     for b, block in enumerate(BLOCKS):
         rng = np.random.default_rng([seed, b])
         geometry = make_box(block.name, np.asarray(block.sides_cm) / 100)
         dynamics = Dynamics(block.mass, DEMO_FRICTION, np.asarray(block.com_cm) / 100)
-        with Labeller(cfg.label) as labeller:
+        with Labeller(label_cfg) as labeller:
             labeller.load(geometry, dynamics)
             grasps = sample_grasps(geometry, 2 * n_pool, rng, grasp_cfg, labeller.collides)
             labels, _ = labeller.label(grasps)
@@ -85,23 +115,22 @@ def run_demo(cfg: Config, gnp: GNP, observation: ObservationModel | None = None,
 
         baseline = success(lambda t: int(rng.integers(len(t))))
         at0 = success(model_choice)
-        trng = torch.Generator().manual_seed(seed)
-        unused = list(adapt_idx)
-        for step in range(n_adapt):
-            pool = rng.choice(unused, size=min(trial_pool, len(unused)), replace=False)
-            i = int(pool[0]) if step == 0 else int(pool[choose("ig", belief, x[pool], trng)])
-            unused.remove(i)
-            belief.update(x[i : i + 1], torch.tensor([float(labels[i])]))
+        _adapt(belief, x, labels, adapt_idx, n_adapt, trial_pool, rng, seed)
         ceilings = {"success_any_stable": f"{int(sum(labels[t].any() for t in trials))}/{n_trials}"}
         if observation is not None:
             theta = torch.from_numpy(dynamics_vector(dynamics, cfg.features, cfg.dynamics))
+            likelihood = ObservationLikelihood(observation)
+            h = likelihood.features(cloud, inputs[1][0], inputs[2][0])
             with torch.no_grad():
-                h = observation.decoder.grasp_features(observation.embed(*inputs)[0])
                 p_true = observation.decoder.logits(h, theta[None])[0].numpy()
+            pf = ParticleFilter(likelihood, *prior_box(cloud), FILTER_PARTICLES, "ibis", seed=seed)
+            _adapt(pf, h, labels, adapt_idx, n_adapt, trial_pool, np.random.default_rng([seed, b, 1]), seed)
+            ceilings[f"success_at{n_adapt}_ibis{FILTER_PARTICLES}"] = (
+                f"{success(lambda t: int(pf.predict(h[t]).argmax()))}/{n_trials}")
             ceilings["success_true_dynamics"] = f"{success(lambda t: int(p_true[t].argmax()))}/{n_trials}"
         rows.append({
-            "block": block.name, "mass_g": round(block.mass * 1000), "dims_cm": "/".join(map(str, block.sides_cm)),
-            "com_cm": "/".join(map(str, block.com_cm)),
+            "block": block.name, "protocol": label_cfg.protocol, "mass_g": round(block.mass * 1000),
+            "dims_cm": "/".join(map(str, block.sides_cm)), "com_cm": "/".join(map(str, block.com_cm)),
             "stable_fraction_5N": float(labels.mean()),
             "success_at0_geometry": f"{baseline}/{n_trials}", "success_at0_gnp": f"{at0}/{n_trials}",
             f"success_at{n_adapt}_gnp": f"{success(model_choice)}/{n_trials}", **ceilings,
