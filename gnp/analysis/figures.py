@@ -336,7 +336,7 @@ def fig10_demo(demo: pd.DataFrame, note: str | None = None) -> plt.Figure:
             ("success_true_dynamics", "true dynamics (ceiling)", ".."),
             ("paper_at0", "paper robot @0", "//"), ("paper_at10", "paper robot @10", "//"))
     bars = tuple(b for b in bars if b[0] in demo.columns)  # sweeps before the ceiling have none
-    fig, (ax,) = _axes(1, width=6.5)
+    fig, (ax,) = _axes(1, width=max(6.5, 2.6 * len(demo)))
     x = np.arange(len(demo))
     width = 0.8 / len(bars)
     for k, (col, label, hatch) in enumerate(bars):
@@ -348,8 +348,8 @@ def fig10_demo(demo: pd.DataFrame, note: str | None = None) -> plt.Figure:
     protocols = "protocol" in demo.columns and demo["protocol"].nunique() > 1
     ax.set_xticks(x, [f"{r.block}\n{r.mass_g} g, CoM {r.com_cm} cm"
                       + (f"\nlabels: {r.protocol}" if protocols else "") for r in demo.itertuples()])
-    ax.set(ylabel="grasp success rate (5 N grasps)", ylim=(0, 1.25))
-    ax.legend(fontsize=8, ncols=3, loc="upper center")
+    ax.set(ylabel="grasp success rate (5 N grasps)", ylim=(0, 1.4))
+    ax.legend(fontsize=8, ncols=4 if len(demo) > 2 else 3, loc="upper center")
     return _finish(fig, [], "Fig. 10: weighted blocks, success before and after adaptation", note)
 
 
