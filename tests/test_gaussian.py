@@ -122,3 +122,19 @@ def test_box_logit_maps_into_the_box_and_back_with_its_jacobian():
         torch.testing.assert_close(got, expected)
     batched = BoxLogit(low.expand(2, 3), high.expand(2, 3))  # a box per object, draws per box
     assert batched.latent(torch.zeros(2, 5, 4)).shape == (2, 5, 4)
+
+
+def test_fit_scores_measure_q_in_the_filters_sigma() -> None:
+    """z² is q's squared mean error in the filter's σ, averaged over the filter's dims; the ratio
+    q's σ over the filter's: 0 and 1 for q equal to the filter's Gaussian, and for a full q only
+    its leading block counts."""
+    from gnp.evaluation.posterior_fit import fit_scores
+
+    mean, var = torch.tensor([0.0, 1.0]), torch.tensor([4.0, 1.0])
+    z2, ratio = fit_scores(mean.clone(), var.sqrt(), mean, var)
+    assert float(z2) == 0.0 and float(ratio) == 1.0
+    z2, ratio = fit_scores(mean + torch.tensor([2.0, 0.0]), 2 * var.sqrt(), mean, var)
+    assert float(z2) == 0.5 and float(ratio) == 2.0  # one σ off in one of two dims; twice as wide
+    L = torch.diag(torch.tensor([2.0, 1.0, 7.0]))  # a third latent dim the filter does not have
+    z2, ratio = fit_scores(torch.tensor([0.0, 1.0, 5.0]), L, mean, var)
+    assert float(z2) == 0.0 and float(ratio) == 1.0

@@ -6,6 +6,7 @@ import dataclasses
 import json
 import logging
 import os
+import platform
 import shutil
 import signal
 import subprocess
@@ -195,20 +196,27 @@ gen.finish(cfg, out, summaries, wall_s=1.0)
 """
 
 
-def test_thread_settings_do_not_change_the_digests(tmp_path):
-    """The same small dataset labelled in subprocesses with 1 and 2 BLAS/OpenMP and torch threads
-    has the same chunk digests (labels and geometry): the hash names one dataset on any machine."""
-    digests = []
-    for threads in (1, 2):
+OTHER_CPU = {"OPENBLAS_CORETYPE": "Prescott"} if platform.machine().lower() in ("x86_64", "amd64") else {}
+"""OpenBLAS's kernels for another x86-64 CPU (SSE3 only), which it picks at run time by CPU:
+before the simulator's inputs were computed without BLAS, they moved every chunk's labels."""
+
+
+def test_thread_settings_and_blas_kernels_do_not_change_the_digests(tmp_path):
+    """The same small dataset labelled in subprocesses with 1 and 2 BLAS/OpenMP and torch threads,
+    and with another CPU's OpenBLAS kernels, has the same chunk digests (labels and geometry): the
+    hash names one dataset on any machine (docs/design.md §9)."""
+    digests = {}
+    for name, threads, extra in (("1 thread", 1, {}), ("2 threads", 2, {}), ("other kernels", 1, OTHER_CPU)):
         env = dict(os.environ, OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads),
-                   OPENBLAS_NUM_THREADS=str(threads))
-        out = tmp_path / f"threads{threads}"
+                   OPENBLAS_NUM_THREADS=str(threads), **extra)
+        out = tmp_path / name.replace(" ", "_")
         subprocess.run([sys.executable, "-c", RELABEL, json.dumps(SMALL), str(out), str(threads)],
                        env=env, check=True, capture_output=True, timeout=300)
-        digests.append(gen.read_manifest(out)["chunk_digests"])
-    differences = {i: store.digest_difference(a, b)
-                   for i, (a, b) in enumerate(zip(*digests, strict=True))}
-    assert not any(differences.values()), f"1 vs 2 threads, by chunk: {differences}"
+        digests[name] = gen.read_manifest(out)["chunk_digests"]
+    for name, other in digests.items():
+        differences = {i: store.digest_difference(a, b)
+                       for i, (a, b) in enumerate(zip(digests["1 thread"], other, strict=True))}
+        assert not any(differences.values()), f"1 thread vs {name}, by chunk: {differences}"
 
 
 def test_bad_config_values_name_the_field(tmp_path):

@@ -8,7 +8,10 @@ can reach. On a sweep's test objects, IBIS replays the sweep GNP's information-g
 each scored step, the per-object AP of the particles' predictions is set beside that of draws
 from each family's moment-matched Gaussian — diagonal or full covariance, on the latent z or on
 the prior box's logit coordinates u (mapped to z) — all through the same observation model, and
-the paired mean gaps with their bootstrap intervals are reported.
+the paired mean gaps with their bootstrap intervals are reported. For a GNP whose q lives on
+the prior box, its own q after the same grasps is set beside the filter's (`gnp_fit`: z² and σ
+ratio to the particles' logit moments, `gnp.evaluation.posterior_fit.fit_scores`): the fit on the
+histories its information gain picks, which the training probe's random histories do not show.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from torch import Tensor
 
 from gnp.evaluation.names import Point
 from gnp.evaluation.parity import bootstrap_gaps
+from gnp.evaluation.posterior_fit import fit_scores
 from gnp.evaluation.runner import prepare
 from gnp.evaluation.sweep import SweepStore
 from gnp.inference.models import ObservationLikelihood
@@ -33,6 +37,7 @@ from gnp.inference.particle_filter import ParticleFilter
 from gnp.models import registry
 from gnp.models.components import gaussian
 from gnp.models.components.support import BoxLogit
+from gnp.models.histories import prefix_posteriors
 
 FAMILIES = ("latent_diagonal", "latent_full", "prior_box_diagonal", "prior_box_full")
 """The families scored, each `SUPPORT_COVARIANCE` in `model.encoder_support`'s and
@@ -63,7 +68,8 @@ def family_gaps(dataset: Path, models: str, sweep_root: Path, family: str, n_obj
     family of `FAMILIES`, the paired mean gap of its moment-matched Gaussian to them with a 95 %
     bootstrap interval (`mean_gap`, `mean_gap_lo`, `mean_gap_hi`), on the first `n_objects` test objects of
     `dataset`, IBIS@`n_particles` replaying the information-gain grasps of the sweep at
-    `sweep_root` with the registered models `models` (a GNP URI: its pair)."""
+    `sweep_root` with the registered models `models` (a GNP URI: its pair); and for a GNP on the
+    prior box, `gnp_fit` (module docstring)."""
     acquired = SweepStore(sweep_root).load(family, Point("gnp", "ig"))[1]
     gnp, observation = registry.load_pair(models, tracking_uri)
     tests = prepare(dataset, gnp, observation, n_objects, (family,))
@@ -78,7 +84,13 @@ def family_gaps(dataset: Path, models: str, sweep_root: Path, family: str, n_obj
         low, high = tests.prior_boxes[i]
         pf = ParticleFilter(likelihood, low, high, n_particles, "ibis", seed=seed + i)
         box = BoxLogit(low.double(), high.double())
-        for t, index in enumerate(acquired[object_id][:max(wanted)], start=1):
+        history = acquired[object_id][:max(wanted)]
+        if gnp.bounded:
+            own = tests.gnp[i]
+            with torch.no_grad():
+                q_mu, q_scale = prefix_posteriors(gnp.eval().encoder, own.pool_inputs[history][None],
+                                                  torch.as_tensor(own.pool_labels[history])[None].float())
+        for t, index in enumerate(history, start=1):
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 pf.update(obj.pool_inputs[index : index + 1],
@@ -88,6 +100,12 @@ def family_gaps(dataset: Path, models: str, sweep_root: Path, family: str, n_obj
                 for name, p in predictions.items():
                     ap = float(average_precision_score(obj.eval_labels, p.numpy()))
                     scores[t].setdefault(name, []).append(ap)
+                if gnp.bounded:
+                    fit = fit_gaussian(box.logit(pf.particles), pf.weights())
+                    z2, ratio = fit_scores(q_mu[0, t - 1].double(), q_scale[0, t - 1].double(),
+                                           fit.mean, fit.cov.diagonal())
+                    scores[t].setdefault("gnp_z2", []).append(float(z2))
+                    scores[t].setdefault("gnp_sd_ratio", []).append(float(ratio))
         if (i + 1) % 10 == 0 or i + 1 == len(tests.object_ids):
             log.info("bench family: %d/%d test objects filtered", i + 1, len(tests.object_ids))
     rng = np.random.default_rng(seed)
@@ -100,6 +118,9 @@ def family_gaps(dataset: Path, models: str, sweep_root: Path, family: str, n_obj
         for name in FAMILIES:
             gaps = bootstrap_gaps(np.asarray(scores[t][name]), base, 2000, rng)
             row[name] = {k: gaps[k] for k in ("mean_gap", "mean_gap_lo", "mean_gap_hi")}
+        if "gnp_z2" in scores[t]:
+            row["gnp_fit"] = {"z2_mean": float(np.mean(scores[t]["gnp_z2"])),
+                              "sd_ratio_median": float(np.median(scores[t]["gnp_sd_ratio"]))}
         out["steps"][str(t)] = row
     return out
 

@@ -56,12 +56,20 @@ def principal_frame(geometry: Geometry, dynamics: Dynamics) -> tuple[np.ndarray,
 
     Uniform density scaled to the object's mass, shifted from the centroid to the sampled
     CoM (parallel-axis theorem): the CoM offset is the property the model must infer.
+
+    The same on every CPU: the eigendecomposition's last bits depend on the BLAS kernels the CPU
+    gets, and the simulation amplifies them (docs/design.md §12, *One dataset per hash*), so each
+    axis is signed by its largest component, the third is the cross product of the first two,
+    and axes and moments are rounded (to 1e-9 and 10 significant digits: far below anything
+    physical, far above the kernels' differences).
     """
     mesh = geometry.mesh
     inertia = mesh.moment_inertia * (dynamics.mass / mesh.mass)
     d = np.asarray(mesh.center_mass) - dynamics.com
     inertia = inertia + dynamics.mass * (np.dot(d, d) * np.eye(3) - np.outer(d, d))
     moments, axes = np.linalg.eigh(inertia)
-    if np.linalg.det(axes) < 0:
-        axes[:, 2] *= -1
-    return axes, np.maximum(moments, 1e-9)
+    lead = np.abs(np.round(axes, 6)).argmax(0)
+    axes = axes * np.sign(axes[lead, np.arange(3)])
+    axes[:, 2] = np.cross(axes[:, 0], axes[:, 1])
+    moments = np.array([float(f"{m:.10g}") for m in moments])
+    return np.round(axes, 9), np.maximum(moments, 1e-9)

@@ -29,6 +29,7 @@ import numpy as np
 from gnp.objects.dynamics import Dynamics
 from gnp.objects.geometry import Geometry
 from gnp.runtime import import_pybullet
+from gnp.sim.hand import matmul
 
 pb = import_pybullet()
 
@@ -69,7 +70,7 @@ def couple_fingers(client: int, hand: int) -> None:
 def gravity_vectors(directions: np.ndarray, hand_rot: np.ndarray, hand_pos: np.ndarray) -> np.ndarray:
     """Their gravity [n, 3] in the hand frame for unit `directions` [n, 3] (hand frame) and the
     hand's pose in the object frame: ACCELERATION along each, plus the hand's position."""
-    return ACCELERATION * directions + hand_rot.T @ hand_pos
+    return ACCELERATION * directions + matmul(hand_rot.T, hand_pos)
 
 
 def close(client: int, hand: int, force: float) -> None:

@@ -68,6 +68,17 @@ def hand_urdf() -> Path:
     return path
 
 
+def matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a @ b for small matrices (or b a vector) without BLAS, so that every CPU gets the same bits.
+
+    OpenBLAS picks its kernels by CPU, and a pose's last bits differ between them; the contact
+    dynamics amplify that to millimetres of a label's measured slide (docs/design.md §12, *One
+    dataset per hash*). Products and sums elementwise are IEEE operations, the same everywhere."""
+    if b.ndim == 1:
+        return (a * b).sum(-1)
+    return (a[..., :, :, None] * b[..., None, :, :]).sum(-2)
+
+
 def hand_in_object(rotation: np.ndarray, center: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Hand poses [n,3,3], [n,3] in the object frame for gripper frames (x: closing, z: approach).
 

@@ -38,7 +38,7 @@ from gnp.objects.geometry import Geometry
 from gnp.runtime import import_pybullet
 from gnp.sim import authors
 from gnp.sim.grasps import Grasps, perpendicular
-from gnp.sim.hand import FINGER_OPEN, PAD_DEPTH, hand_in_object, hand_urdf
+from gnp.sim.hand import FINGER_OPEN, PAD_DEPTH, hand_in_object, hand_urdf, matmul
 
 pb = import_pybullet()
 
@@ -86,10 +86,20 @@ def perturbation_directions(axis: np.ndarray, n: int) -> np.ndarray:
 
 
 def _quat(rotation: np.ndarray) -> list[float]:
-    """PyBullet quaternion (x, y, z, w) of a rotation matrix."""
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_matrix(rotation).as_quat().tolist()
+    """PyBullet quaternion (x, y, z, w) of a rotation matrix, by Shepperd's method in plain
+    arithmetic (scipy's orthogonalises through BLAS, whose last bits differ between CPUs)."""
+    r = rotation
+    diag = (r[0, 0] + r[1, 1] + r[2, 2], r[0, 0], r[1, 1], r[2, 2])
+    k = int(np.argmax(diag))
+    if k == 0:
+        q = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1], 1.0 + diag[0]])
+    elif k == 1:
+        q = np.array([1.0 + r[0, 0] - r[1, 1] - r[2, 2], r[0, 1] + r[1, 0], r[0, 2] + r[2, 0], r[2, 1] - r[1, 2]])
+    elif k == 2:
+        q = np.array([r[0, 1] + r[1, 0], 1.0 - r[0, 0] + r[1, 1] - r[2, 2], r[1, 2] + r[2, 1], r[0, 2] - r[2, 0]])
+    else:
+        q = np.array([r[0, 2] + r[2, 0], r[1, 2] + r[2, 1], 1.0 - r[0, 0] - r[1, 1] + r[2, 2], r[1, 0] - r[0, 1]])
+    return (q / math.sqrt(float((q * q).sum()))).tolist()
 
 
 def _settled(speeds: tuple[float, float], prev: tuple[float, float], moved: float, turned: float,
@@ -149,7 +159,7 @@ class Labeller:
         with os.fdopen(fd, "w") as f:
             offset = 1
             for i, part in enumerate(geometry.parts):
-                verts = (np.asarray(part.vertices) - dynamics.com) @ rot
+                verts = matmul(np.asarray(part.vertices) - dynamics.com, rot)
                 f.write(f"o part{i}\n")
                 f.writelines(f"v {x:.7f} {y:.7f} {z:.7f}\n" for x, y, z in verts)
                 f.writelines(f"f {a} {b} {c}\n" for a, b, c in np.asarray(part.faces) + offset)
@@ -197,10 +207,10 @@ class Labeller:
         pb.performCollisionDetection(physicsClientId=c)
         hand_rot, hand_pos = hand_in_object(grasps.rotation()[i : i + 1], grasps.center[i : i + 1])
         r_wo = hand_rot[0].T
-        t_wo = -r_wo @ hand_pos[0]
+        t_wo = -matmul(r_wo, hand_pos[0])
         body_rot, body_pos = self._body_in_object
-        pb.resetBasePositionAndOrientation(self.body, (r_wo @ body_pos + t_wo).tolist(),
-                                           _quat(r_wo @ body_rot), physicsClientId=c)
+        pb.resetBasePositionAndOrientation(self.body, (matmul(r_wo, body_pos) + t_wo).tolist(),
+                                           _quat(matmul(r_wo, body_rot)), physicsClientId=c)
         pb.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0], physicsClientId=c)
         for j in (0, 1):
             pb.resetJointState(self.hand, j, opening, 0.0, physicsClientId=c)
