@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import trimesh
 
 from gnp.config import Config, GraspConfig, LabelConfig
 from concurrent.futures import ProcessPoolExecutor
@@ -12,7 +13,8 @@ from gnp.data.chunks import label_chunk, make_chunks
 from gnp.data.objects import STREAM_DYNAMICS, STREAM_GRASPS, ObjectSpec, geometry_for, object_specs
 from gnp.objects import Dynamics, make_box, sample_dynamics
 from gnp.sim.grasps import GraspError, Grasps, sample_antipodal, sample_grasps
-from gnp.sim.labeller import Labeller
+from gnp.objects.geometry import Geometry
+from gnp.sim.labeller import START_GAP, Labeller
 
 BOX = make_box("test-box", np.array([0.04, 0.04, 0.12]))
 """A 4 x 4 x 12 cm box; grasps close across x at height h along the long axis z."""
@@ -243,6 +245,8 @@ def test_bench_sim_labels_pybullets_own_objects_in_both_modes():
     agreed = meshes["agreement"] * meshes["grasps"]
     assert abs(agreed - round(agreed)) < 1e-9 and agreed >= meshes["grasps"] / 2  # labels that agree
     assert meshes["labels_per_s_per_core_fast"] > meshes["labels_per_s_per_core_reference"] > 0
+    assert 0 < meshes["steps_per_label_fast"] < meshes["steps_per_label_reference"]
+    assert meshes["cpu_us_per_step_fast"] > 0
 
 
 @pytest.fixture(scope="module")
@@ -277,3 +281,21 @@ def test_label_protocol_rejects_unknown_values_and_gnp_only_fields():
     with pytest.raises(ValidationError, match="protocol: 'authors'.*hold_s"):
         LabelConfig(protocol="authors", hold_s=1.0)
     assert LabelConfig(protocol="authors", n_directions=20).protocol == "authors"
+
+
+def test_fast_mode_starts_the_fingers_outside_collision_parts_that_bulge_past_the_mesh():
+    """The width is measured on the mesh but Bullet collides the parts: a part 3 mm wider on each
+    side than the 4 cm box it covers moves the start 3 mm out; exact parts keep it at 2 mm out of
+    the contacts, and a part the grasp axis meets only beyond the open fingers does not count."""
+    dynamics = Dynamics(0.2, 0.3, np.zeros(3))
+    grasps = side_grasps([0.0, 0.03], [10.0, 10.0])
+    bulging = Geometry("bulging", "boxes", BOX.mesh, (trimesh.creation.box(extents=[0.046, 0.04, 0.12]),))
+    far_leg = trimesh.creation.box(extents=[0.02, 0.04, 0.12])
+    far_leg.apply_translation([0.08, 0.0, 0.0])
+    u_shape = Geometry("u", "boxes", BOX.mesh, (BOX.parts[0], far_leg))
+    with Labeller(LabelConfig()) as lab:
+        for geometry, start in ((BOX, 0.02 + START_GAP), (bulging, 0.023 + START_GAP), (u_shape, 0.02 + START_GAP)):
+            lab.load(geometry, dynamics)
+            assert [lab.start_opening(grasps, i) for i in range(2)] == pytest.approx([start] * 2), geometry.geometry_id
+        lab.load(bulging, dynamics)
+        assert lab.label(grasps)[0].tolist() == [1, 1], "a centred 10 N grasp of a light box holds"

@@ -5,7 +5,10 @@ grasp distribution); each grasp is labelled by both modes in the same process. T
 family is read from the objects that ship inside the pybullet wheel (`random_urdfs`, the
 first `MESH_OBJECTS` of them), so the bench runs the same on any machine. Agreement is
 reported overall and away from the slip threshold F* = m·a / (2μ), where labels are chaotic
-(docs/design.md §3): "away" means |F / F* − 1| > 0.25.
+(docs/design.md §3): "away" means |F / F* − 1| > 0.25. Labels per CPU-second move with the host
+(up to 2× on one machine in a day); steps per label and the CPU per step (labelling CPU over
+simulation steps, so it includes the Python around them) say which half of that cost a change
+moved.
 """
 
 from __future__ import annotations
@@ -56,6 +59,7 @@ def _bench(cfg: Config, family: str, n_grasps: int, per_object: int, seed: int, 
     y_fast, y_ref, ratio = [], [], []
     wall = {"fast": 0.0, "reference": 0.0}
     cpu = {"fast": 0.0, "reference": 0.0}
+    steps = {"fast": 0, "reference": 0}
     index = 0
     while sum(len(y) for y in y_fast) < n_grasps and index < count:
         spec = ObjectSpec(family, "train", index, 0)
@@ -71,10 +75,11 @@ def _bench(cfg: Config, family: str, n_grasps: int, per_object: int, seed: int, 
         except GraspError:
             continue
         for name, labeller, out in (("fast", fast, y_fast), ("reference", ref, y_ref)):
-            w, c = time.perf_counter(), time.process_time()
+            w, c, k = time.perf_counter(), time.process_time(), labeller.steps
             labels, _ = labeller.label(grasps)
             wall[name] += time.perf_counter() - w
             cpu[name] += time.process_time() - c
+            steps[name] += labeller.steps - k
             out.append(labels)
         threshold = dynamics.mass * cfg.label.acceleration / (2 * dynamics.friction)
         ratio.append(grasps.force / threshold)
@@ -93,6 +98,9 @@ def _bench(cfg: Config, family: str, n_grasps: int, per_object: int, seed: int, 
         "grasps_away_from_threshold": int(away.sum()),
         "labels_per_s_per_core_fast": n / cpu["fast"],
         "labels_per_s_per_core_reference": n / cpu["reference"],
+        "steps_per_label_fast": steps["fast"] / n,
+        "steps_per_label_reference": steps["reference"] / n,
+        "cpu_us_per_step_fast": 1e6 * cpu["fast"] / steps["fast"],
         "s_per_label_fast_wall": wall["fast"] / n,
         "s_per_label_reference_wall": wall["reference"] / n,
         "speedup_cpu": cpu["reference"] / cpu["fast"],

@@ -37,7 +37,7 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-GENERATOR_VERSION = "2"
+GENERATOR_VERSION = "3"
 """Bump when a change to objects, simulation or features changes what a config produces."""
 
 DEFAULT_ROOT = Path("data")

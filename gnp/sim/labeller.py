@@ -11,7 +11,8 @@ checker's own schedule, hold and end-pose test instead (`gnp.sim.authors`).
 
 Two modes give the same labels up to the slip threshold's chaos (`gnp bench sim` measures it):
 - ``fast``: one world per object (the object body is built once); the fingers start 2 mm
-  outside their contacts; the closed state is saved and restored for every direction; the
+  outside their contacts (outside the collision parts, where those bulge past the mesh on the
+  grasp axis); the closed state is saved and restored for every direction; the
   directions are tried riskiest first (largest torque about the closing axis), with an exit
   at the first failing one, as soon as a threshold is crossed, or once the object creeps
   steadily well inside both thresholds; `solver_iterations` per step.
@@ -31,6 +32,7 @@ import tempfile
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import ConvexHull
 
 from gnp.config import LabelConfig
 from gnp.objects.dynamics import Dynamics, principal_frame
@@ -61,8 +63,13 @@ SETTLE_MARGIN = 0.5
 """Fast mode accepts a direction when even drifting on at its current speed to the end of the
 hold the object would stay within this fraction of both thresholds."""
 START_GAP = 0.002
-"""Fast mode: each finger starts this far (m) outside its contact instead of fully open, so
-closing takes a few steps; it still arrives at the closing speed."""
+"""Fast mode: each finger starts this far (m) outside the object on the grasp axis instead of
+fully open, so closing takes a few steps; it still arrives at the closing speed."""
+BULGE_TOLERANCE = 5e-4
+"""How far (m) the collision parts may reach past a contact on the grasp axis before fast mode
+starts the fingers START_GAP outside the parts instead of the contacts: less still leaves the
+fingers 0.4 mm clear (a finger's inner face sits 1.1 mm inside its joint position). The exact
+parts of boxes and ShapeNet-style reach at most 0.25 mm past."""
 COLLISION_TOLERANCE = 5e-4
 """Penetration (m) above which the open gripper counts as colliding with the object."""
 AWAY = (0.0, 0.0, 2.0)
@@ -102,6 +109,15 @@ def _quat(rotation: np.ndarray) -> list[float]:
     return (q / math.sqrt(float((q * q).sum()))).tolist()
 
 
+def _facets(geometry: Geometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The half-spaces n·p <= b of every collision part (Bullet collides each part as the hull
+    of its vertices), stacked: normals [F, 3], offsets [F] and where each part starts [parts]."""
+    equations = [ConvexHull(np.asarray(part.vertices, dtype=float)).equations for part in geometry.parts]
+    starts = np.cumsum([0] + [len(e) for e in equations[:-1]])
+    stacked = np.concatenate(equations)
+    return stacked[:, :3], -stacked[:, 3], starts
+
+
 def _settled(speeds: tuple[float, float], prev: tuple[float, float], moved: float, turned: float,
              remaining_s: float, max_translation: float, max_rotation_deg: float) -> bool:
     """Whether the object creeps steadily (not accelerating) and cannot reach a threshold.
@@ -133,6 +149,9 @@ class Labeller:
         self.client = pb.connect(pb.DIRECT)
         self._mesh_file: str | None = None
         self._body_in_object: tuple[np.ndarray, np.ndarray] | None = None
+        self.steps = 0
+        """Simulation steps taken by gnp's protocol so far (`gnp bench sim` reads the cost of a
+        label as steps times the cost of a step, which moves with the host)."""
 
     def close(self) -> None:
         if self.client >= 0:
@@ -168,6 +187,7 @@ class Labeller:
         self._dynamics = dynamics
         self._moments = moments
         self._body_in_object = (rot, np.asarray(dynamics.com, dtype=float))
+        self._facets = _facets(geometry)
         self._build_world(self._solver_iterations)
 
     @property
@@ -233,6 +253,7 @@ class Labeller:
         still = 0
         for _ in range(max_steps):
             pb.stepSimulation(physicsClientId=c)
+            self.steps += 1
             (_, v0, *_), (_, v1, *_) = pb.getJointStates(self.hand, (0, 1), physicsClientId=c)
             still = still + 1 if max(abs(v0), abs(v1)) < 1e-3 else 0
             if still >= SETTLE_STEPS:
@@ -252,6 +273,7 @@ class Labeller:
         every = CHECK_EVERY if early_exit else REFERENCE_CHECK_EVERY
         for k in range(1, steps + 1):
             pb.stepSimulation(physicsClientId=c)
+            self.steps += 1
             if k % every and k != steps:
                 continue
             pos, orn = pb.getBasePositionAndOrientation(self.body, physicsClientId=c)
@@ -295,8 +317,7 @@ class Labeller:
         directions = perturbation_directions(HAND_CLOSING_AXIS, cfg.n_directions)
         if reference:
             return self._label_reference(grasps, i, force, directions, close_steps, hold_steps)
-        opening = min(FINGER_OPEN, 0.5 * float(grasps.width[i]) + START_GAP)
-        self._place(grasps, i, opening)
+        self._place(grasps, i, self.start_opening(grasps, i))
         self._close(force, close_steps)
         if not self._in_contact():
             return Outcome(False, 0.0, 0.0, 0, True)
@@ -351,6 +372,36 @@ class Labeller:
             if t > authors.MAX_TRANSLATION:
                 return Outcome(False, worst_t, worst_r, d, False)
         return Outcome(True, worst_t, worst_r, -1, False)
+
+    def start_opening(self, grasps: Grasps, i: int) -> float:
+        """Where fast mode starts each finger for grasp i (joint travel, m): START_GAP outside
+        the contacts, or outside the collision parts where they reach past the contacts on the
+        grasp axis by more than BULGE_TOLERANCE; fully open at most."""
+        half = 0.5 * float(grasps.width[i])
+        bulge = self._reach_on_axis(grasps.center[i], grasps.axis[i]) - half
+        return min(FINGER_OPEN, half + START_GAP + (bulge if bulge > BULGE_TOLERANCE else 0.0))
+
+    def _reach_on_axis(self, center: np.ndarray, axis: np.ndarray) -> float:
+        """How far from `center` the collision parts reach along the line center + s·axis, on
+        the farther side (m): half the width the closing fingers meet on the grasp axis. Parts
+        the line meets only beyond the open fingers (another leg of a U) do not count.
+
+        The width of a grasp is measured on the mesh, but Bullet collides the convex parts,
+        and a decomposition's hulls (VHACD's, for the `meshes` family) bulge past the mesh:
+        fingers started 2 mm outside the mesh would start inside the parts, and the
+        penetration's recoil, not the grasp, would decide the label."""
+        normals, offsets, starts = self._facets
+        along = (normals * axis).sum(-1)
+        room = offsets - (normals * center).sum(-1)
+        parallel = np.abs(along) < 1e-12
+        s = room / np.where(parallel, 1.0, along)
+        hi = np.minimum.reduceat(np.where(~parallel & (along > 0), s, np.inf), starts)
+        lo = np.maximum.reduceat(np.where(~parallel & (along < 0), s, -np.inf), starts)
+        missed = np.logical_or.reduceat(parallel & (room < 0), starts)
+        crossed = (lo <= hi) & ~missed
+        ahead = crossed & (hi > 0) & (lo < FINGER_OPEN)
+        behind = crossed & (lo < 0) & (hi > -FINGER_OPEN)
+        return float(max(hi[ahead].max(initial=0.0), -lo[behind].min(initial=0.0)))
 
     def _moved_too_far(self, translation: float, rotation_deg: float) -> bool:
         return translation > self.cfg.max_translation or rotation_deg > self._max_rotation
