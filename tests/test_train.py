@@ -647,3 +647,24 @@ def test_distilled_filter_histories_picked_by_information_gain_are_the_filters_o
     with torch.no_grad():
         emb = gnp.embed(item["object_cloud"][None], item["grasps"][None], item["local"][None])[0]
     torch.testing.assert_close(picked.grasps[1], emb[chosen])
+
+
+def test_gnp_configs_of_one_dataset_share_one_registered_observation_model(
+        dataset: tuple[Path, str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A config that changes only the GNP (here its encoder and its name) finds the observation
+    model another config trained and registered, instead of registering the same weights again."""
+    monkeypatch.chdir(tmp_path)
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    first = train(tiny(epochs=1), dataset[0], "observation", tracking_uri=uri)
+    other = Config.model_validate({**TINY, "name": "tiny-train-wide",
+                                   "model": {**SMALL_MODEL, "encoder_widths": [64, 64]},
+                                   "train": {**TINY["train"], "epochs": 1}})
+    second = train(other, dataset[0], "observation", tracking_uri=uri)
+    assert second.reused and (second.run_id, second.version) == (first.run_id, first.version)
+    assert second.experiment == "tiny-train"
+    client = mlflow.MlflowClient(uri)
+    assert len(client.search_model_versions("name = 'gnp-boxes-observation'")) == 1
+    alias = client.get_model_version_by_alias("gnp-boxes-observation", "tiny-train-wide-latest")
+    assert str(alias.version) == first.version
+    assert [r.info.run_name for r in client.search_runs(
+        [e.experiment_id for e in client.search_experiments()])] == ["train-boxes-observation"]

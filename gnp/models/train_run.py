@@ -3,7 +3,8 @@
 Each training is one run `train-FAMILY-KIND` in the config's experiment, tagged `gnp.stage=train`.
 A resumed training continues its run while the parameters are the same (MLflow params are
 write-once); a run left RUNNING by a killed process is closed; a finished training whose run and
-registered version exist is found again, so that a rerun logs and registers nothing. Lightning and
+registered version exist is found again, so that a rerun logs and registers nothing (an
+observation model also by another config of the same training key). Lightning and
 the models are imported where a run is logged, so that finding a finished training loads neither.
 """
 
@@ -92,19 +93,23 @@ def run_logger(cfg: Config, kind: Kind, family: str, manifest: dict, root: Path,
 
 def finished_run(cfg: Config, kind: Kind, family: str, out: Path,
                  uri: str) -> tuple[Run, ModelVersion] | None:
-    """The run and registered version of a finished training in `out` whose params are
-    `cfg`'s, if both exist and the version carries its weights."""
+    """The run and registered version of a finished training in `out`, if both exist, the
+    version carries its weights and the run's params are `cfg`'s — or, for the observation
+    model, which GNP configs of one dataset share, if the version's training key is `cfg`'s
+    (the GNP's version also carries its config's belief, so another config trains its own)."""
     if not (out / FINISHED_FILE).is_file():
         return None
     client = mlflow.MlflowClient(uri)
     run = _recorded_run(client, out)
-    if run is None or run.info.status != "FINISHED" or any(
-            run.data.params.get(k, v) != v for k, v in _params(cfg).items()):
+    if run is None or run.info.status != "FINISHED":
         return None
     mv = registry.find_version(client, registry.registered_name(family, kind), run.info.run_id)
     if mv is None or "gnp.weights_sha256" not in mv.tags:  # none, or one without its weights
         return None
-    return run, mv
+    same_params = all(run.data.params.get(k, v) == v for k, v in _params(cfg).items())
+    same_key = kind == "observation" and mv.tags.get("gnp.train_key") == train_key(
+        cfg, mv.tags.get("gnp.dataset_hash", ""), kind)
+    return (run, mv) if same_params or same_key else None
 
 
 def record(cfg: Config, kind: Kind, family: str, dataset_hash: str, run_id: str, uri: str,

@@ -70,17 +70,21 @@ def _family(cfg: Config, family: str | None) -> str:
 
 
 def _reused(cfg: Config, kind: Kind, family: str, out: Path, uri: str) -> TrainResult | None:
-    """The result of a finished training whose run and registered version exist and whose
-    params are `cfg`'s, from its run's metrics and `finished.json`."""
+    """The result of a finished training that `train_run.finished_run` finds, from its run's
+    metrics and `finished.json` (an observation model may come from another config's run, and
+    takes this config's `@NAME-latest` alias, which `registry.resolve` pairs a GNP by)."""
     if (found := train_run.finished_run(cfg, kind, family, out, uri)) is None:
         return None
     run, mv = found
     done = json.loads((out / FINISHED_FILE).read_text())
     metrics = run.data.metrics
-    log.info("%s/%s already trained and registered (%d epochs): reusing %s", family, kind,
-             done["epochs"], registry.version_uri(mv))
+    client = mlflow.MlflowClient(uri)
+    experiment = client.get_experiment(run.info.experiment_id).name
+    client.set_registered_model_alias(mv.name, registry.latest_alias(cfg.name), mv.version)
+    log.info("%s/%s already trained and registered (%d epochs, experiment %r): reusing %s",
+             family, kind, done["epochs"], experiment, registry.version_uri(mv))
     return TrainResult(
-        kind=kind, family=family, tracking_uri=uri, experiment=cfg.name, run_id=run.info.run_id,
+        kind=kind, family=family, tracking_uri=uri, experiment=experiment, run_id=run.info.run_id,
         model_uri=registry.version_uri(mv), registered_name=registry.registered_name(family, kind),
         version=str(mv.version),
         checkpoint=kept_checkpoint(cfg, kind, done), best_val_bce=done["best_val_bce"],
