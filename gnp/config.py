@@ -274,6 +274,7 @@ UNHASHED_DEFAULTS: dict[str, dict[str, object]] = {
               "rotation": "none", "objective": "elbo", "histories_per_epoch": 16384,
               "history_batch_size": 64, "history_grasps": 25, "distil_weight": 0.0,
               "distil_particles": 1000, "distil_histories": 4, "distil_ig_fraction": 0.0,
+              "distil_own_ig_epochs": [], "distil_own_ig_histories": 2,
               "checkpoint": "best",
               "lr_schedule": "constant"},
     "evaluation": {"gnp_samples": 32, "gnp_refine_steps": 0, "gnp_importance_samples": 0,

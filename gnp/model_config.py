@@ -140,6 +140,13 @@ class TrainConfig(_Strict):
     """The fraction of those histories (rounded) whose grasps the filter picks by information
     gain, one by one among the object's grasps not yet taken, as the GNP's information gain
     picks them at test time (`gnp.training.distil`); 0 = random orderings only."""
+    distil_own_ig_epochs: list[int] = Field(default_factory=list)
+    """Epochs at whose start the GNP being trained picks `distil_own_ig_histories` more histories
+    of each training object's grasps by its own information gain (linearised, as the sweep's
+    GNP picks them), and the filter's posteriors along them join the distilled targets from that
+    epoch on: q is fit on the histories its own choices lead to (DAgger); [] = none."""
+    distil_own_ig_histories: int = Field(default=2, ge=1)
+    """Histories of each training object that every `distil_own_ig_epochs` round adds."""
     kl_warmup_steps: int = Field(default=0, ge=0)
     """Linear ramp of the KL weight from 0 over this many steps; 0 = off."""
     kl_ramp: KLRamp | None = None
@@ -197,6 +204,13 @@ class TrainConfig(_Strict):
         if self.objective == "posterior" and self.synthetic_fraction > 0:
             raise ValueError("synthetic_fraction: applies to the 'elbo' objective; 'posterior' trains "
                              "on synthetic histories alone (set it to 0)")
+        if self.distil_own_ig_epochs and self.distil_weight == 0:
+            raise ValueError("distil_own_ig_epochs: its rounds add distilled filter targets: needs "
+                             "distil_weight > 0")
+        rounds = self.distil_own_ig_epochs
+        if any(e < 1 for e in rounds) or rounds != sorted(set(rounds)):
+            raise ValueError(f"distil_own_ig_epochs: need increasing epochs of at least 1 (after "
+                             f"the GNP has trained), got {rounds}")
         if self.distil_weight > 0 and self.objective != "posterior":
             raise ValueError("distil_weight: the distilled filter's term is part of the 'posterior' "
                              f"objective, got objective {self.objective!r}")
@@ -214,12 +228,13 @@ GNP_ONLY_TRAIN_FIELDS = frozenset({"kl_weight", "kl_warmup_steps", "partial_cont
                                    "rotation", "objective", "histories_per_epoch",
                                    "history_batch_size", "history_grasps", "distil_weight",
                                    "distil_particles", "distil_histories", "distil_ig_fraction",
-                                   "checkpoint",
+                                   "distil_own_ig_epochs", "distil_own_ig_histories", "checkpoint",
                                    "lr_schedule"})
 """TrainConfig fields of the GNP's loss and checkpoint alone: the observation model is trained without them."""
 
 
 def observation_train_config(train: TrainConfig) -> TrainConfig:
     """`train` with the GNP-only fields at their defaults: what the observation model depends on."""
-    return train.model_copy(update={f: TrainConfig.model_fields[f].default
+    fields = TrainConfig.model_fields
+    return train.model_copy(update={f: fields[f].get_default(call_default_factory=True)
                                     for f in GNP_ONLY_TRAIN_FIELDS})

@@ -668,3 +668,69 @@ def test_gnp_configs_of_one_dataset_share_one_registered_observation_model(
     assert str(alias.version) == first.version
     assert [r.info.run_name for r in client.search_runs(
         [e.experiment_id for e in client.search_experiments()])] == ["train-boxes-observation"]
+
+
+def test_own_information_gain_histories_are_the_gnps_choices(dataset: tuple[Path, str]) -> None:
+    """`own_ig_orders`: after a random first grasp, each history takes the grasp of highest
+    linearised information gain under the GNP's own posterior among those not yet taken, and
+    the filter's targets follow exactly those histories, with their labels and embeddings."""
+    from gnp.acquisition import info_gain
+    from gnp.data.dataset import GraspDataset
+    from gnp.inference.amortized import AmortizedBelief
+    from gnp.inference.models import GNPModel
+    from gnp.models.gnp import GNP, ObservationModel
+    from gnp.training.distil import filter_targets, own_ig_orders
+
+    torch.manual_seed(0)
+    config = ModelConfig(**SMALL_MODEL)
+    gnp, observation = GNP(config).eval(), ObservationModel(config).eval()
+    objects = GraspDataset(dataset[0], "train", ("train",), ("boxes",))
+    orders = own_ig_orders(gnp, objects, None, 5, 2, seed=7)
+    assert len(orders) == len(objects) and all(o.shape == (2, 5) for o in orders)
+    assert all(len(set(h.tolist())) == 5 for o in orders for h in o)
+    assert all(torch.equal(a, b) for a, b in zip(orders, own_ig_orders(gnp, objects, None, 5, 2, seed=7)))
+    item = objects[0]
+    with torch.no_grad():
+        emb = gnp.embed(item["object_cloud"][None], item["grasps"][None], item["local"][None])[0]
+    belief = AmortizedBelief(GNPModel(gnp), method="mean", information_gain="linearised")
+    history = orders[0][1].tolist()
+    for t, i in enumerate(history):
+        if t:
+            left = [j for j in range(len(emb)) if j not in history[:t]]
+            assert left[int(info_gain.score(belief, emb[left]).argmax())] == i
+        belief.update(emb[i][None], item["labels"][i][None])
+    targets = filter_targets(gnp, observation, objects, None, 5, 2, 16, 7, workers=1, orders=orders)
+    assert len(targets) == 2 * len(objects)
+    assert torch.equal(targets.labels[1], item["labels"][orders[0][1]])
+    torch.testing.assert_close(targets.grasps[1], emb[orders[0][1]])
+
+
+def test_own_information_gain_rounds_join_the_distilled_targets(
+        dataset: tuple[Path, str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """`train.distil_own_ig_epochs`: at each listed epoch the GNP's own choices add
+    `distil_own_ig_histories` histories per training object, kept in the training's folder; a
+    rerun finds the finished training; the fields are refused without the distilled term or out
+    of order, naming the field."""
+    monkeypatch.chdir(tmp_path)
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    posterior = {"from_observation": "frozen", "objective": "posterior", "histories_per_epoch": 16,
+                 "history_grasps": 5, "history_batch_size": 8}
+    with pytest.raises(ValueError, match="distil_own_ig_epochs: .*needs distil_weight > 0"):
+        tiny(distil_own_ig_epochs=[1], **posterior)
+    with pytest.raises(ValueError, match=r"distil_own_ig_epochs: need increasing epochs of at least 1"):
+        tiny(distil_own_ig_epochs=[2, 1], distil_weight=1.0, **posterior)
+    cfg = tiny(epochs=3, distil_weight=1.0, distil_particles=16, distil_histories=1,
+               distil_own_ig_epochs=[1, 2], distil_own_ig_histories=1, **posterior)
+    assert cfg.hash() != tiny(epochs=3, distil_weight=1.0, distil_particles=16, distil_histories=1,
+                              **posterior).hash()
+    train(cfg, dataset[0], "observation", tracking_uri=uri)
+    result = train(cfg, dataset[0], "gnp", tracking_uri=uri)
+    assert result.epochs == 3
+    folder = Path(result.checkpoint).parents[1]
+    n_objects = len(pd.read_parquet(dataset[0] / "objects.parquet").query("split == 'train'"))
+    for epoch in (1, 2):
+        kept = torch.load(folder / f"filter_targets_own_ig_{epoch}.pt", weights_only=False)
+        assert kept["labels"].shape == (n_objects, 5)
+    assert not (folder / "filter_targets_own_ig_0.pt").exists()
+    again = train(cfg, dataset[0], "gnp", tracking_uri=uri)
+    assert again.reused and again.version == result.version

@@ -13,7 +13,7 @@ they are kept in the training's folder (`cached_filter_targets`).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import torch
@@ -42,6 +42,15 @@ class FilterTargets:
 
     def __len__(self) -> int:
         return self.grasps.shape[0]
+
+
+def concat_targets(parts: list[FilterTargets]) -> FilterTargets:
+    """The histories of all `parts` as one set of targets (a field that any part lacks, None)."""
+    def cat(name: str) -> Tensor | None:
+        values = [getattr(p, name) for p in parts]
+        return None if any(v is None for v in values) else torch.cat(values)
+
+    return FilterTargets(**{f.name: cat(f.name) for f in fields(FilterTargets)})
 
 
 def cached_filter_targets(path: Path, compute: Callable[[], FilterTargets]) -> FilterTargets:

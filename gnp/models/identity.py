@@ -30,8 +30,8 @@ term) and for the observation model (which does not depend on it), so those trai
 found. Fields that config hashes also leave out at their old value come from `UNHASHED_DEFAULTS`."""
 ALWAYS_KEYED = frozenset({"kl_ramp", "rotation", "objective", "histories_per_epoch",
                           "history_batch_size", "history_grasps", "distil_weight",
-                          "distil_particles", "distil_histories", "checkpoint",
-                          "lr_schedule"})
+                          "distil_particles", "distil_histories", "distil_own_ig_epochs",
+                          "distil_own_ig_histories", "checkpoint", "lr_schedule"})
 """Legacy fields that change a GNP without a dynamics term too: keyed whenever not at their
 legacy value."""
 DEFAULT_ROOT = Path("runs")

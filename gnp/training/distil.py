@@ -9,12 +9,15 @@ the targets (`gnp.models.distil.FilterTargets`) of `gnp.models.histories.distil_
 is a random ordering of the grasps, or, for a `train.distil_ig_fraction` of them, the grasps the
 filter itself picks one by one by information gain (BALD, `gnp.acquisition.bald`) among the
 object's grasps not yet taken: at test time the GNP meets the histories its information gain
-picks, which random orderings do not resemble. It is part of training, not of the model package,
+picks, which random orderings do not resemble. With `train.distil_own_ig_epochs`, the GNP
+being trained picks more histories by its own information gain at those epochs
+(`own_ig_orders`), and the filter runs along them. It is part of training, not of the model package,
 because it runs a particle filter (docs/design.md §12).
 """
 
 from __future__ import annotations
 
+import copy
 import logging
 import multiprocessing
 import os
@@ -26,9 +29,11 @@ import torch
 from torch import Tensor
 
 from gnp.acquisition import bald
+from gnp.acquisition.strategies import choose
 from gnp.data.dataset import GraspDataset
 from gnp.data.prior import prior_box
-from gnp.inference.models import ObservationLikelihood
+from gnp.inference.amortized import AmortizedBelief
+from gnp.inference.models import GNPModel, ObservationLikelihood
 from gnp.inference.moves import weighted_moments
 from gnp.inference.particle_filter import ParticleFilter
 from gnp.model_config import DYNAMICS_DIM
@@ -75,30 +80,78 @@ def _filter_object(likelihood: ObservationLikelihood, features: Tensor, labels: 
     return tuple(torch.stack(o) for o in out)
 
 
+def _history_length(objects: GraspDataset, n_grasps: int) -> int:
+    return min(n_grasps, *(len(objects.rows[oid]) for oid in objects.objects["object_id"]))
+
+
+@torch.no_grad()
+def own_ig_orders(model: GNP, objects: GraspDataset, stats: tuple[Tensor, Tensor] | None,
+                  n_grasps: int, histories: int, seed: int) -> list[Tensor]:
+    """`histories` histories `[histories, n]` of each training object's labelled grasps that
+    `model` picks one by one by its own information gain (linearised, q's mean predictive, as
+    the sweep's GNP; `gnp.acquisition.strategies.choose`, ties broken by a seeded generator)
+    among the grasps not yet taken, after a first grasp drawn at random: the histories a
+    `train.distil_own_ig_epochs` round distils the filter on."""
+    mean, std = stats if stats is not None else (torch.zeros(DYNAMICS_DIM), torch.ones(DYNAMICS_DIM))
+    n = _history_length(objects, n_grasps)
+    gnp = copy.deepcopy(model).cpu().float().eval()  # a snapshot: the training's model keeps its mode
+    picker = GNPModel(gnp)
+    out = []
+    for i in range(len(objects)):
+        item = objects[i]
+        cloud = item["object_cloud"]
+        grasps = gnp.embed(cloud[None], item["grasps"][None], item["local"][None])[0]
+        box = prior_box(cloud)
+        belief = AmortizedBelief(picker, method="mean", information_gain="linearised",
+                                 prior_box=((box[0] - mean) / std, (box[1] - mean) / std)
+                                 if gnp.bounded else None)
+        rng = torch.Generator().manual_seed(int(np.random.SeedSequence([seed, i]).generate_state(1)[0]))
+        orders = []
+        for _ in range(histories):
+            belief.reset()
+            left = torch.ones(len(grasps), dtype=torch.bool)
+            history = [int(torch.randint(len(grasps), (), generator=rng))]
+            for t in range(n):
+                if t:
+                    pool = left.nonzero().squeeze(1)
+                    history.append(int(pool[choose("ig", belief, grasps[pool], rng)]))
+                left[history[-1]] = False
+                belief.update(grasps[history[-1]][None], item["labels"][history[-1]][None])
+            orders.append(torch.as_tensor(history))
+        out.append(torch.stack(orders))
+    return out
+
+
 @torch.no_grad()
 def filter_targets(model: GNP, observation: ObservationModel, objects: GraspDataset,
                    stats: tuple[Tensor, Tensor] | None, n_grasps: int, histories: int,
                    n_particles: int, seed: int, workers: int | None = None,
-                   ig_fraction: float = 0.0) -> FilterTargets:
+                   ig_fraction: float = 0.0, orders: list[Tensor] | None = None) -> FilterTargets:
     """The filter's posteriors on `histories` histories of `n_grasps` of each training object's
     labelled grasps, random orderings but for the last `round(ig_fraction · histories)`, which
-    the filter picks by information gain (module docstring); the filter in `workers` processes
+    the filter picks by information gain (module docstring), or the given `orders` (one
+    `[histories, n]` tensor per object, e.g. `own_ig_orders`); the filter in `workers` processes
     (default: the CPU count)."""
     mean, std = stats if stats is not None else (torch.zeros(DYNAMICS_DIM), torch.ones(DYNAMICS_DIM))
     likelihood = ObservationLikelihood(observation)
-    n = min(n_grasps, *(len(objects.rows[oid]) for oid in objects.objects["object_id"]))
+    n = _history_length(objects, n_grasps)
     chosen = torch.arange(histories) >= histories - round(ig_fraction * histories)
+    if orders is not None:
+        chosen = torch.zeros(histories, dtype=torch.bool)
     jobs, embedded = [], []
     for i in range(len(objects)):
         item = objects[i]
         cloud = item["object_cloud"]
-        rng = np.random.default_rng([seed, i])
-        orders = torch.as_tensor(np.stack([rng.permutation(len(item["labels"]))[:n]
-                                           for _ in range(histories)]))
+        if orders is None:
+            rng = np.random.default_rng([seed, i])
+            given = torch.as_tensor(np.stack([rng.permutation(len(item["labels"]))[:n]
+                                              for _ in range(histories)]))
+        else:
+            given = orders[i]
         embedded.append(model.embed(cloud[None], item["grasps"][None], item["local"][None])[0])
         seeds = [int(s) for s in np.random.SeedSequence([seed, i]).generate_state(histories)]
         jobs.append((likelihood.features(cloud, item["grasps"], item["local"]), item["labels"],
-                     prior_box(cloud), orders, seeds))
+                     prior_box(cloud), given, seeds))
     workers = workers or os.cpu_count() or 1
     log.info("distil: IBIS@%d on %d histories of %d grasps (%d training objects, %d of each "
              "object's picked by information gain, %d processes)", n_particles,

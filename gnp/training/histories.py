@@ -14,10 +14,10 @@ from torch.utils.data import DataLoader, Dataset
 
 from gnp.model_config import TrainConfig
 from gnp.models.datamodule import GraspDataModule
-from gnp.models.distil import FilterTargets, cached_filter_targets
+from gnp.models.distil import FilterTargets, cached_filter_targets, concat_targets
 from gnp.models.gnp import GNP, ObservationModel
 from gnp.models.histories import EmbeddedGeometries, HistoryBatch, embed_geometries
-from gnp.training.distil import filter_targets
+from gnp.training.distil import filter_targets, own_ig_orders
 
 
 class _Draws(Dataset):
@@ -35,6 +35,8 @@ class _Draws(Dataset):
 
 TARGETS_FILE = "filter_targets.pt"
 """The distilled filter's targets, kept in the training's folder (computed once, reused on resume)."""
+OWN_IG_TARGETS_FILE = "filter_targets_own_ig_{epoch}.pt"
+"""The targets of the `train.distil_own_ig_epochs` round at the start of an epoch, kept beside them."""
 
 
 class HistoriesDataModule(GraspDataModule):
@@ -51,6 +53,8 @@ class HistoriesDataModule(GraspDataModule):
         self.model: GNP | None = None
         self.observation: ObservationModel | None = None
         self.stats: tuple[Tensor, Tensor] | None = None
+        self._targets: dict[str | int, FilterTargets | None] = {}
+        """The targets read or computed so far: "base", then each round's by its epoch."""
 
     def attach(self, model: GNP, stats: tuple[Tensor, Tensor] | None,
                observation: ObservationModel | None = None) -> None:
@@ -75,13 +79,43 @@ class HistoriesDataModule(GraspDataModule):
 
         return compute() if folder is None else cached_filter_targets(folder / TARGETS_FILE, compute)
 
+    def own_ig_targets(self, folder: Path | None, epoch: int) -> FilterTargets:
+        """The filter's posteriors on the histories the model, as it is at the start of `epoch`,
+        picks by its own information gain (a `train.distil_own_ig_epochs` round), kept in
+        `folder` (`OWN_IG_TARGETS_FILE`) so that a resumed training reads the same round."""
+        cfg = self.config
+
+        def compute() -> FilterTargets:
+            seed = self.seed + epoch
+            orders = own_ig_orders(self.model, self.train_set, self.stats, cfg.history_grasps,
+                                   cfg.distil_own_ig_histories, seed)
+            return filter_targets(self.model, self.observation, self.train_set, self.stats,
+                                  cfg.history_grasps, cfg.distil_own_ig_histories,
+                                  cfg.distil_particles, seed, orders=orders)
+
+        if folder is None:
+            return compute()
+        return cached_filter_targets(folder / OWN_IG_TARGETS_FILE.format(epoch=epoch), compute)
+
     def train_dataloader(self) -> DataLoader:
+        """An epoch's batches; with `train.distil_own_ig_epochs` the trainer reloads them every
+        epoch (`make_trainer`), with the rounds so far among the targets and a seed per epoch."""
         if self.geometries is None:
             raise RuntimeError("HistoriesDataModule: call attach(model, stats) before training")
         cfg = self.config
         folder = Path(self.trainer.default_root_dir) if self.trainer is not None else None
-        collate = HistoryBatch(self.geometries, cfg.history_grasps, self.seed,
-                               self.filter_targets(folder))
+        epoch = self.trainer.current_epoch if self.trainer is not None else 0
+        if "base" not in self._targets:
+            self._targets["base"] = self.filter_targets(folder)
+        for e in cfg.distil_own_ig_epochs:
+            if e <= epoch and e not in self._targets:
+                self._targets[e] = self.own_ig_targets(folder, e)
+        targets = self._targets["base"]
+        rounds = [self._targets[e] for e in cfg.distil_own_ig_epochs if e <= epoch]
+        if targets is not None and rounds:
+            targets = concat_targets([targets, *rounds])
+        seed = self.seed + epoch if cfg.distil_own_ig_epochs else self.seed
+        collate = HistoryBatch(self.geometries, cfg.history_grasps, seed, targets)
         return DataLoader(_Draws(len(self.geometries), cfg.histories_per_epoch),
                           batch_size=cfg.history_batch_size, shuffle=True,
-                          generator=torch.Generator().manual_seed(self.seed), collate_fn=collate)
+                          generator=torch.Generator().manual_seed(seed), collate_fn=collate)

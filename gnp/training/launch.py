@@ -106,7 +106,7 @@ def fit_rank(spec: Path) -> None:
     module = make_module(job["kind"], cfg, data)
     logger = MLFlowLogger(tracking_uri=job["tracking_uri"], run_id=job["run_id"])
     trainer, checkpoints = make_trainer(cfg, logger, out / CHECKPOINTS, out,
-                                        f"{job['family']}/{job['kind']}")
+                                        f"{job['family']}/{job['kind']}", kind=job["kind"])
     start = None if job["start"] is None else Path(job["start"])
     fit(trainer, checkpoints, module, data, start, out / FINISHED_FILE)
 

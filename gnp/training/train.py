@@ -132,7 +132,8 @@ def train(cfg: Config, dataset_root: str | Path, kind: Kind = "gnp",
         return reused
     logger, new_run = train_run.run_logger(cfg, kind, family, manifest, root, out, uri,
                                            start is not None)
-    trainer, checkpoints = make_trainer(cfg, logger, ckpt_dir, out, f"{family}/{kind}", callbacks)  # checks devices
+    trainer, checkpoints = make_trainer(cfg, logger, ckpt_dir, out, f"{family}/{kind}", callbacks,
+                                        kind)  # checks devices
     if new_run:
         logger.log_hyperparams(tracking.flatten(cfg.model_dump(mode="json")))
         tracking.log_dataset(mlflow.MlflowClient(uri), logger.run_id, root, "train")

@@ -146,11 +146,13 @@ Checkpoints = tuple[ModelCheckpoint, ModelCheckpoint]
 
 
 def make_trainer(cfg: Config, logger: MLFlowLogger, ckpt_dir: Path, out: Path, label: str,
-                 callbacks: Sequence[Callback] = ()) -> tuple[L.Trainer, Checkpoints]:
-    """The Lightning trainer of a training (`label`: FAMILY/KIND, for its progress lines) and
-    its checkpoint callbacks. `last.ckpt` is its own callback, written at every epoch's end:
-    Lightning 2.6's `save_last` writes it only in an epoch that also writes a best checkpoint,
-    so a resume would repeat every epoch since the best and the last epoch's weights be lost."""
+                 callbacks: Sequence[Callback] = (), kind: Kind = "gnp") -> tuple[L.Trainer, Checkpoints]:
+    """The Lightning trainer of a training of `kind` (`label`: FAMILY/KIND, for its progress
+    lines) and its checkpoint callbacks. `last.ckpt` is its own callback, written at every
+    epoch's end: Lightning 2.6's `save_last` writes it only in an epoch that also writes a best
+    checkpoint, so a resume would repeat every epoch since the best and the last epoch's weights
+    be lost. A GNP with `train.distil_own_ig_epochs` reloads its batches every epoch, to take
+    each round's targets in."""
     best = ModelCheckpoint(dirpath=ckpt_dir, filename="best-{epoch:03d}", monitor="val/bce",
                            mode="min", save_top_k=1)
     last = ModelCheckpoint(dirpath=ckpt_dir, filename=LAST, monitor=None, save_top_k=1,
@@ -163,6 +165,7 @@ def make_trainer(cfg: Config, logger: MLFlowLogger, ckpt_dir: Path, out: Path, l
         callbacks=[best, last, *stop, EpochProgress(label), *callbacks], enable_progress_bar=False,
         enable_model_summary=False, num_sanity_val_steps=0, log_every_n_steps=1,
         default_root_dir=out,
+        reload_dataloaders_every_n_epochs=int(kind == "gnp" and bool(cfg.train.distil_own_ig_epochs)),
     )
     return trainer, (best, last)
 
