@@ -94,7 +94,7 @@ def own_ig_orders(model: GNP, objects: GraspDataset, stats: tuple[Tensor, Tensor
     `train.distil_own_ig_epochs` round distils the filter on."""
     mean, std = stats if stats is not None else (torch.zeros(DYNAMICS_DIM), torch.ones(DYNAMICS_DIM))
     n = _history_length(objects, n_grasps)
-    gnp = copy.deepcopy(model).cpu().float().eval()  # a snapshot: the training's model keeps its mode
+    gnp = copy.deepcopy(model).cpu().float().eval()  # a snapshot: `model` keeps its mode and device
     picker = GNPModel(gnp)
     out = []
     for i in range(len(objects)):

@@ -6,6 +6,8 @@ training, above the beliefs (docs/design.md §12).
 
 from __future__ import annotations
 
+import copy
+import logging
 from pathlib import Path
 
 import torch
@@ -18,6 +20,8 @@ from gnp.models.distil import FilterTargets, cached_filter_targets, concat_targe
 from gnp.models.gnp import GNP, ObservationModel
 from gnp.models.histories import EmbeddedGeometries, HistoryBatch, embed_geometries
 from gnp.training.distil import filter_targets, own_ig_orders
+
+log = logging.getLogger(__name__)
 
 
 class _Draws(Dataset):
@@ -87,9 +91,13 @@ class HistoriesDataModule(GraspDataModule):
 
         def compute() -> FilterTargets:
             seed = self.seed + epoch
-            orders = own_ig_orders(self.model, self.train_set, self.stats, cfg.history_grasps,
+            snapshot = copy.deepcopy(self.model).cpu().float().eval()  # the model in training stays put
+            log.info("distil: epoch %d round: the GNP picks %d histories of each of %d training "
+                     "objects by its own information gain", epoch, cfg.distil_own_ig_histories,
+                     len(self.train_set))
+            orders = own_ig_orders(snapshot, self.train_set, self.stats, cfg.history_grasps,
                                    cfg.distil_own_ig_histories, seed)
-            return filter_targets(self.model, self.observation, self.train_set, self.stats,
+            return filter_targets(snapshot, self.observation, self.train_set, self.stats,
                                   cfg.history_grasps, cfg.distil_own_ig_histories,
                                   cfg.distil_particles, seed, orders=orders)
 
