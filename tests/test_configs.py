@@ -41,6 +41,8 @@ HASHES: dict[str, tuple[str, str]] = {
     "boxes_cpu_distil_box_wide": ("eb915d88cb07385a", "5376073e21c3f144"),
     "boxes_cpu_distil_box_wide_32": ("44395e873a91206d", "5376073e21c3f144"),
     "boxes_cpu_distil_box_wide_own_ig": ("8c67006c6dc54390", "5376073e21c3f144"),
+    "boxes_mini_distil_wide": ("02747fe3ab84b6c7", "47bb7c503577afb5"),
+    "boxes_mini_distil_wide_own_ig": ("8c3b680a5546a81b", "47bb7c503577afb5"),
     "boxes_cpu_distil_box_sites": ("2de15953cf06ebb8", "5376073e21c3f144"),
     "boxes_cpu_elbo": ("1cf4eabedacd24b4", "5376073e21c3f144"),
     "boxes_cpu_posterior": ("ef9b86ac2590e282", "5376073e21c3f144"),
@@ -107,6 +109,8 @@ VARIANTS: dict[str, tuple[str, set[str]]] = {
                                                             "model.encoder_head_widths"}),
     "boxes_cpu_distil_box_wide_32": ("boxes_cpu_distil_box_wide", {"name", "train.distil_histories"}),
     "boxes_cpu_distil_box_wide_own_ig": ("boxes_cpu_distil_box_wide", {
+        "name", "train.distil_own_ig_epochs", "train.distil_own_ig_histories"}),
+    "boxes_mini_distil_wide_own_ig": ("boxes_mini_distil_wide", {
         "name", "train.distil_own_ig_epochs", "train.distil_own_ig_histories"}),
     "boxes_cpu_distil_box_sites": ("boxes_cpu_distil_box", {"name", "model.encoder_pool"}),
     "shapenet_cpu_distil_box_seed1": ("shapenet_cpu_distil_box", {"name", "seed", "families"}),

@@ -513,6 +513,7 @@ def test_distilled_filter_targets_are_the_filters_posteriors_on_real_histories(
     assert len(history) == 1 and torch.isfinite(torch.tensor(history[0].value))
     fit = mlflow.MlflowClient(uri).get_run(result.run_id).data.metrics
     assert fit["probe/fit_z2_t5"] >= 0 and fit["probe/fit_sd_ratio_t5"] > 0  # held-out fit to the filter
+    assert fit["probe/own_ig_fit_z2_t5"] >= 0 and fit["probe/own_ig_fit_sd_ratio_t5"] > 0  # on its IG picks
     targets = FilterTargets(**torch.load(Path(result.checkpoint).parents[1] / TARGETS_FILE))
     objects = GraspDataset(dataset[0], "train", ("train",), ("boxes",))
     assert len(targets) == 2 * len(objects) and targets.mean.shape == (len(targets), 6, DYNAMICS_DIM)

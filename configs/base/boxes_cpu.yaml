@@ -3,7 +3,8 @@
 # geometries x 4 = 200 test objects, with base/cpu.yaml's grasps, features and training length.
 # Boxes are sized like the robot blocks of Fig. 10 (family defaults: a 4-7 cm cross-section, a
 # 5-16 cm long side). The sweep compares the GNP with SIS and IBIS at 10 to 10,000 particles. The
-# data and evaluation of boxes_cpu.yaml and of every ablations/boxes/ config but the seed-1 one.
+# data and evaluation of boxes_cpu.yaml and of every ablations/boxes/ config but the seed-1 and
+# mini ones.
 # A fragment: no name, only extended.
 extends: cpu.yaml
 families:

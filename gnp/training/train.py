@@ -35,7 +35,7 @@ from gnp.models.gnp import GNP
 from gnp.models.identity import CHECKPOINTS, FINISHED_FILE, KINDS, RUN_ID_FILE, Kind, default_out
 from gnp.models.metrics import evaluate_gnp, evaluate_observation
 from gnp.models.training import TrainResult
-from gnp.training.distil import filter_targets
+from gnp.training.distil import filter_targets, own_ig_orders
 from gnp.training.histories import HistoriesDataModule
 from gnp.training.launch import launch
 from gnp.training.trainer import (fit, kept_checkpoint, make_datamodule, make_module, make_trainer,
@@ -52,10 +52,15 @@ def held_out_posterior_fit(cfg: Config, model: GNP, data: HistoriesDataModule,
                            objects: GraspDataset) -> dict[str, float]:
     """The fit of a posterior-objective GNP to the filter (`gnp.evaluation.posterior_fit`) on
     `FIT_HISTORIES` histories of `train.history_grasps` of each test object's evaluation grasps, the
-    filter as the distilled one (`train.distil_particles`)."""
-    targets = filter_targets(model, data.observation, objects, data.stats, cfg.train.history_grasps,
-                             FIT_HISTORIES, cfg.train.distil_particles, cfg.seed)
-    return posterior_fit(model, targets)
+    filter as the distilled one (`train.distil_particles`): random orderings (`fit_*`), and the
+    histories the GNP's own information gain picks among those grasps (`own_ig_fit_*`), which
+    are the ones it meets in a sweep."""
+    args = (data.observation, objects, data.stats, cfg.train.history_grasps, FIT_HISTORIES,
+            cfg.train.distil_particles, cfg.seed)
+    orders = own_ig_orders(model, objects, data.stats, cfg.train.history_grasps, FIT_HISTORIES,
+                           cfg.seed)
+    own = posterior_fit(model, filter_targets(model, *args, orders=orders))
+    return posterior_fit(model, filter_targets(model, *args)) | {f"own_ig_{k}": v for k, v in own.items()}
 
 
 def _family(cfg: Config, family: str | None) -> str:
