@@ -153,9 +153,10 @@ def filter_targets(model: GNP, observation: ObservationModel, objects: GraspData
         jobs.append((likelihood.features(cloud, item["grasps"], item["local"]), item["labels"],
                      prior_box(cloud), given, seeds))
     workers = workers or os.cpu_count() or 1
-    log.info("distil: IBIS@%d on %d histories of %d grasps (%d training objects, %d of each "
-             "object's picked by information gain, %d processes)", n_particles,
-             len(jobs) * histories, n, len(jobs), int(chosen.sum()), workers)
+    picked = ("histories given" if orders is not None else
+              f"{int(chosen.sum())} of each object's picked by the filter's information gain")
+    log.info("distil: IBIS@%d on %d histories of %d grasps (%d objects, %s, %d processes)",
+             n_particles, len(jobs) * histories, n, len(jobs), picked, workers)
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(workers, mp_context=context) as pool:
         futures = [pool.submit(_filter_object, likelihood, f, y, box, o, chosen, n_particles, s)
