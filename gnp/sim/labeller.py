@@ -149,6 +149,7 @@ class Labeller:
         self.client = pb.connect(pb.DIRECT)
         self._mesh_file: str | None = None
         self._body_in_object: tuple[np.ndarray, np.ndarray] | None = None
+        self._facets: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.steps = 0
         """Simulation steps taken by gnp's protocol so far (`gnp bench sim` reads the cost of a
         label as steps times the cost of a step, which moves with the host)."""
@@ -187,7 +188,8 @@ class Labeller:
         self._dynamics = dynamics
         self._moments = moments
         self._body_in_object = (rot, np.asarray(dynamics.com, dtype=float))
-        self._facets = _facets(geometry)
+        fast = self.cfg.mode == "fast" and not self._authors
+        self._facets = _facets(geometry) if fast else None  # only fast mode's start reads them
         self._build_world(self._solver_iterations)
 
     @property

@@ -17,7 +17,6 @@ because it runs a particle filter (docs/design.md §12).
 
 from __future__ import annotations
 
-import copy
 import logging
 import multiprocessing
 import os
@@ -32,6 +31,7 @@ from gnp.acquisition import bald
 from gnp.acquisition.strategies import choose
 from gnp.data.dataset import GraspDataset
 from gnp.data.prior import prior_box
+from gnp.evaluation.runner import latent_box
 from gnp.inference.amortized import AmortizedBelief
 from gnp.inference.models import GNPModel, ObservationLikelihood
 from gnp.inference.moves import weighted_moments
@@ -91,20 +91,18 @@ def own_ig_orders(model: GNP, objects: GraspDataset, stats: tuple[Tensor, Tensor
     `model` picks one by one by its own information gain (linearised, q's mean predictive, as
     the sweep's GNP; `gnp.acquisition.strategies.choose`, ties broken by a seeded generator)
     among the grasps not yet taken, after a first grasp drawn at random: the histories a
-    `train.distil_own_ig_epochs` round distils the filter on."""
-    mean, std = stats if stats is not None else (torch.zeros(DYNAMICS_DIM), torch.ones(DYNAMICS_DIM))
+    `train.distil_own_ig_epochs` round distils the filter on. `model` is on the CPU; it is put
+    in eval mode (`GNPModel`)."""
+    latent = stats if stats is not None else (torch.zeros(DYNAMICS_DIM), torch.ones(DYNAMICS_DIM))
     n = _history_length(objects, n_grasps)
-    gnp = copy.deepcopy(model).cpu().float().eval()  # a snapshot: `model` keeps its mode and device
-    picker = GNPModel(gnp)
+    picker = GNPModel(model)
     out = []
     for i in range(len(objects)):
         item = objects[i]
         cloud = item["object_cloud"]
-        grasps = gnp.embed(cloud[None], item["grasps"][None], item["local"][None])[0]
-        box = prior_box(cloud)
+        grasps = model.embed(cloud[None], item["grasps"][None], item["local"][None])[0]
         belief = AmortizedBelief(picker, method="mean", information_gain="linearised",
-                                 prior_box=((box[0] - mean) / std, (box[1] - mean) / std)
-                                 if gnp.bounded else None)
+                                 prior_box=latent_box(prior_box(cloud), latent) if model.bounded else None)
         rng = torch.Generator().manual_seed(int(np.random.SeedSequence([seed, i]).generate_state(1)[0]))
         orders = []
         for _ in range(histories):
@@ -135,9 +133,8 @@ def filter_targets(model: GNP, observation: ObservationModel, objects: GraspData
     mean, std = stats if stats is not None else (torch.zeros(DYNAMICS_DIM), torch.ones(DYNAMICS_DIM))
     likelihood = ObservationLikelihood(observation)
     n = _history_length(objects, n_grasps)
-    chosen = torch.arange(histories) >= histories - round(ig_fraction * histories)
-    if orders is not None:
-        chosen = torch.zeros(histories, dtype=torch.bool)
+    chosen = (torch.zeros(histories, dtype=torch.bool) if orders is not None else
+              torch.arange(histories) >= histories - round(ig_fraction * histories))
     jobs, embedded = [], []
     for i in range(len(objects)):
         item = objects[i]
